@@ -1,0 +1,4 @@
+"""The ``gainsynth`` command line (Typer)."""
+from gainsynth.cli.app import app, main
+
+__all__ = ["app", "main"]

@@ -1,0 +1,99 @@
+"""Solver adapters: CVXPY with Clarabel (default) or SCS (cross-check only).
+
+Every call sets the solver's options explicitly and maps the raw status to
+one of :class:`SolveStatus`.  ``optimal_inaccurate`` and solver errors are
+never treated as solved: families report them as ``unknown``.
+"""
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+
+import cvxpy as cp
+
+from gainsynth.errors import BadInputError
+
+
+class SolveStatus(str, enum.Enum):
+    SOLVED = "solved"            # solver claims optimal; still to be verified
+    INFEASIBLE = "infeasible"    # solver claims infeasible; needs a checked certificate
+    INACCURATE = "inaccurate"    # optimal_inaccurate / infeasible_inaccurate
+    UNBOUNDED = "unbounded"
+    ERROR = "error"              # solver raised / no status
+
+
+#: CVXPY status -> gainsynth status.
+STATUS_MAP = {
+    cp.OPTIMAL: SolveStatus.SOLVED,
+    cp.OPTIMAL_INACCURATE: SolveStatus.INACCURATE,
+    cp.INFEASIBLE: SolveStatus.INFEASIBLE,
+    cp.INFEASIBLE_INACCURATE: SolveStatus.INACCURATE,
+    cp.UNBOUNDED: SolveStatus.UNBOUNDED,
+    cp.UNBOUNDED_INACCURATE: SolveStatus.INACCURATE,
+    cp.USER_LIMIT: SolveStatus.INACCURATE,
+    cp.SOLVER_ERROR: SolveStatus.ERROR,
+}
+
+#: Options passed on every call (tight by default; SCS defaults are what the trap uses).
+SOLVER_OPTIONS = {
+    "CLARABEL": {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9,
+                 "max_iter": 200, "verbose": False},
+    "SCS": {"eps_abs": 1e-4, "eps_rel": 1e-4, "max_iters": 100_000, "verbose": False},
+}
+
+SOLVERS = tuple(SOLVER_OPTIONS)
+
+
+@dataclass
+class SolveOutcome:
+    status: SolveStatus
+    raw_status: str
+    solver: str
+    seconds: float
+    solver_seconds: float | None = None
+    message: str = ""
+    options: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return {"status": self.status.value, "raw_status": self.raw_status, "solver": self.solver,
+                "seconds": self.seconds, "solver_seconds": self.solver_seconds,
+                "message": self.message}
+
+
+def solver_options(solver: str, **overrides) -> dict:
+    solver = solver.upper()
+    if solver not in SOLVER_OPTIONS:
+        raise BadInputError(f"unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}")
+    opts = dict(SOLVER_OPTIONS[solver])
+    opts.update(overrides)
+    return opts
+
+
+def solve(problem: cp.Problem, solver: str = "CLARABEL", **overrides) -> SolveOutcome:
+    """Solve ``problem`` with explicit options; never raise on solver failure."""
+    name = solver.upper()
+    opts = solver_options(name, **overrides)
+    t0 = time.perf_counter()
+    try:
+        problem.solve(solver=name, **opts)
+    except cp.error.SolverError as exc:
+        return SolveOutcome(SolveStatus.ERROR, "solver_error", name,
+                            time.perf_counter() - t0, None, _first_line(exc), opts)
+    except (ValueError, ArithmeticError) as exc:  # numerical trouble inside the solver glue
+        return SolveOutcome(SolveStatus.ERROR, "error", name,
+                            time.perf_counter() - t0, None, _first_line(exc), opts)
+    dt = time.perf_counter() - t0
+    raw = problem.status or "none"
+    st = STATUS_MAP.get(raw, SolveStatus.ERROR)
+    stime = None
+    try:
+        stime = problem.solver_stats.solve_time
+    except Exception:  # pragma: no cover - stats are optional
+        pass
+    return SolveOutcome(st, raw, name, dt, stime, "", opts)
+
+
+def _first_line(exc: BaseException) -> str:
+    s = str(exc).strip().splitlines()
+    return s[0] if s else type(exc).__name__

@@ -1,0 +1,240 @@
+"""Independent re-check of certificates.  This module never imports a solver.
+
+Two checks, both against a *stated* margin ``m > 0``:
+
+* float64: symmetrise each block and require every eigenvalue of a ``<= 0``
+  block to be ``<= -m`` (``>= m`` for a ``>= 0`` block);
+* exact: round the decision values to rationals, rebuild each block in
+  rational arithmetic (:class:`fractions.Fraction`), and prove
+  ``-M - m I`` (resp. ``M - m I``) positive semidefinite by an exact
+  LDL^T factorisation.
+
+A certificate is reported ``certified`` only when the checks it promises pass.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Callable, Iterable, Literal, Mapping
+
+import numpy as np
+
+Sense = Literal["<=0", ">=0"]
+
+#: Default margin of the float check, relative to max(1, ||block||_2).
+DEFAULT_REL_MARGIN = 1e-7
+#: Default denominator cap for rounding float decision values to rationals.
+DEFAULT_MAX_DENOMINATOR = 10**12
+
+
+def symmetrize(M: np.ndarray) -> np.ndarray:
+    """(M + M^T)/2 for float or object (Fraction) arrays."""
+    M = np.asarray(M)
+    return (M + M.T) / 2 if M.dtype != object else _sym_exact(M)
+
+
+def _sym_exact(M: np.ndarray) -> np.ndarray:
+    n = M.shape[0]
+    out = np.empty_like(M)
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = (Fraction(M[i, j]) + Fraction(M[j, i])) / 2
+    return out
+
+
+def to_fraction(x, max_denominator: int = DEFAULT_MAX_DENOMINATOR):
+    """Round a float (or array of floats) to nearby rationals (object array)."""
+    arr = np.asarray(x, dtype=float)
+    flat = [Fraction(float(v)).limit_denominator(max_denominator) for v in arr.ravel()]
+    out = np.empty(arr.shape, dtype=object)
+    out.ravel()[:] = flat if arr.shape else flat
+    if arr.shape == ():
+        return flat[0]
+    return out
+
+
+def exact_fraction(x):
+    """The exact rational value of a float (or array of floats): no rounding."""
+    arr = np.asarray(x, dtype=float)
+    if arr.shape == ():
+        return Fraction(float(arr))
+    out = np.empty(arr.shape, dtype=object)
+    for idx, v in np.ndenumerate(arr):
+        out[idx] = Fraction(float(v))
+    return out
+
+
+def ldl_psd(M) -> tuple[bool, int | None]:
+    """Exact PSD test of a symmetric rational matrix by LDL^T with zero-pivot handling.
+
+    Returns ``(True, None)`` when ``M`` is PSD, else ``(False, k)`` with the
+    index of the pivot at which the factorisation proved it is not (a negative
+    pivot, or a zero pivot whose column is not zero).
+    """
+    A = [[Fraction(v) for v in row] for row in np.asarray(M, dtype=object)]
+    n = len(A)
+    for k in range(n):
+        if any(A[i][k] != A[k][i] for i in range(k, n)):
+            raise ValueError("ldl_psd needs a symmetric matrix")
+        p = A[k][k]
+        if p < 0:
+            return False, k
+        if p == 0:
+            if any(A[i][k] != 0 for i in range(k + 1, n)):
+                return False, k
+            continue
+        for i in range(k + 1, n):
+            f = A[i][k] / p
+            if f == 0:
+                continue
+            rowk = A[k]
+            rowi = A[i]
+            for j in range(k + 1, n):
+                rowi[j] -= f * rowk[j]
+            rowi[k] = Fraction(0)
+            A[k][i] = Fraction(0)  # keep the trailing block symmetric for the check
+        for i in range(k + 1, n):
+            A[i][k] = Fraction(0)
+    return True, None
+
+
+@dataclass
+class BlockCheck:
+    name: str
+    sense: Sense
+    extreme_eig: float        # max eig for <=0 blocks, min eig for >=0 blocks
+    margin: float             # absolute margin required
+    passed: bool
+    asymmetry: float = 0.0
+
+    def to_json(self) -> dict:
+        return {"name": self.name, "sense": self.sense, "extreme_eig": self.extreme_eig,
+                "margin": self.margin, "passed": self.passed}
+
+
+@dataclass
+class FloatCheck:
+    blocks: list[BlockCheck]
+    rel_margin: float
+
+    @property
+    def passed(self) -> bool:
+        return all(b.passed for b in self.blocks)
+
+    @property
+    def worst_slack(self) -> float:
+        """Smallest (signed distance to the margin) / margin over the blocks; >= 0 passes."""
+        return min((_slack(b) for b in self.blocks), default=float("inf"))
+
+    def failures(self) -> list[str]:
+        return [f"{b.name}: extreme eigenvalue {b.extreme_eig:.3e} vs margin {b.margin:.1e}"
+                for b in self.blocks if not b.passed]
+
+    def to_json(self) -> dict:
+        return {"passed": self.passed, "rel_margin": self.rel_margin,
+                "blocks": [b.to_json() for b in self.blocks]}
+
+
+def _slack(b: BlockCheck) -> float:
+    d = (-b.extreme_eig if b.sense == "<=0" else b.extreme_eig) - b.margin
+    return d / b.margin if b.margin > 0 else d
+
+
+def float_check(blocks: Mapping[str, tuple[np.ndarray, Sense]],
+                rel_margin: float = DEFAULT_REL_MARGIN) -> FloatCheck:
+    """Eigenvalue check of each symmetrised block against ``rel_margin * max(1, ||M||)``."""
+    out = []
+    for name, (M, sense) in blocks.items():
+        M = np.asarray(M, dtype=float)
+        if not np.all(np.isfinite(M)):
+            out.append(BlockCheck(name, sense, float("nan"), float("nan"), False))
+            continue
+        Ms = (M + M.T) / 2
+        asym = float(np.max(np.abs(M - M.T))) if M.size else 0.0
+        eig = np.linalg.eigvalsh(Ms) if M.size else np.zeros(0)
+        scale = max(1.0, float(np.max(np.abs(eig))) if eig.size else 1.0)
+        margin = rel_margin * scale
+        if sense == "<=0":
+            ext = float(eig.max()) if eig.size else -np.inf
+            ok = ext <= -margin
+        else:
+            ext = float(eig.min()) if eig.size else np.inf
+            ok = ext >= margin
+        out.append(BlockCheck(name, sense, ext, margin, bool(ok), asym))
+    return FloatCheck(out, rel_margin)
+
+
+@dataclass
+class ExactCheck:
+    passed: bool
+    margin: Fraction
+    failures: list[str] = field(default_factory=list)
+    checked: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict:
+        return {"passed": self.passed, "margin": str(self.margin),
+                "checked": self.checked, "failures": self.failures}
+
+
+def exact_check(blocks: Mapping[str, tuple[np.ndarray, Sense]], margin: Fraction) -> ExactCheck:
+    """Prove each rational block satisfies its sense with ``margin`` (exact LDL^T).
+
+    ``M <= -margin I`` is proved as ``-M - margin I`` PSD; ``M >= margin I`` as
+    ``M - margin I`` PSD.  Blocks must be object arrays of Fractions (or ints).
+    """
+    margin = Fraction(margin)
+    fails, done = [], []
+    for name, (M, sense) in blocks.items():
+        M = np.asarray(M, dtype=object)
+        n = M.shape[0]
+        S = _sym_exact(M)
+        T = -S if sense == "<=0" else S
+        for i in range(n):
+            T[i, i] = T[i, i] - margin
+        ok, k = ldl_psd(T)
+        done.append(name)
+        if not ok:
+            fails.append(f"{name}: exact LDL^T fails at pivot {k}")
+    return ExactCheck(not fails, margin, fails, done)
+
+
+def exact_check_rebuilt(build: Callable[[Mapping[str, object]], Mapping[str, tuple[np.ndarray, Sense]]],
+                        values: Mapping[str, np.ndarray], margin: Fraction,
+                        max_denominator: int = DEFAULT_MAX_DENOMINATOR) -> tuple[ExactCheck, dict]:
+    """Round ``values`` to rationals, rebuild the blocks with ``build`` and check exactly.
+
+    ``build`` must use only +, -, * and / so that object arrays of Fractions
+    give exact blocks.  Returns the check and the rational values used.
+    """
+    rat = {k: to_fraction(v, max_denominator) for k, v in values.items()}
+    return exact_check(build(rat), margin), rat
+
+
+def fractions_to_json(arr) -> list:
+    """Object array of Fractions -> nested lists of 'p/q' strings."""
+    a = np.asarray(arr, dtype=object)
+    if a.shape == ():
+        return str(Fraction(a.item()))
+    return [fractions_to_json(x) for x in a]
+
+
+def fractions_from_json(data) -> np.ndarray:
+    """Inverse of :func:`fractions_to_json` (strings or numbers -> Fractions)."""
+    def conv(x):
+        if isinstance(x, list):
+            return [conv(y) for y in x]
+        return Fraction(x)
+    c = conv(data)
+    if not isinstance(c, list):
+        return c
+    arr = np.empty(np.shape(np.array(c, dtype=object)), dtype=object)
+    for idx in np.ndindex(arr.shape):
+        v = c
+        for i in idx:
+            v = v[i]
+        arr[idx] = v
+    return arr
+
+
+def names(blocks: Iterable[str]) -> str:
+    return ", ".join(blocks)
