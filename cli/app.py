@@ -34,6 +34,9 @@ def _gains(k):
     from gainsynth.gains import Gains
     if k is None:
         fail("give the four gains: --k K1 K2 K3 K4")
+    given = [v for v in k if not str(v).startswith("--")]
+    if len(given) < 4:
+        fail(f"--k needs four numbers k1 k2 k3 k4, got {len(given)}")
     return Gains.from_sequence(k)
 
 

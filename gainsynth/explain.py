@@ -29,7 +29,8 @@ def explain_prop1(gains: Gains, disturbance: Disturbance, *, gamma: float = 1.0,
         "1. Closed loop (44):  S' = -k1 S/||S||^(1/2) - k2 S + Z + xi,   Z' = -k3 S/||S|| - k4 S",
         "   Coordinates (45):  chi = [S/||S||^(1/2); S/||S||; S; Z]  (every matrix below is a (x) I3).",
         "",
-        "2. Decomposition (47), derived by SymPy and checked: chi'(true) - rhs(47) simplifies to 0.",
+        "2. Decomposition (47), derived by SymPy; identity check chi'(true) - rhs(47) = "
+        + ("0 (holds)." if symbolic.verify_identity(dec).is_zero_matrix else "NON-ZERO (does not hold!)"),
     ]
     for nm, a in zip(names, dec.A):
         out += [f"   {nm} =", _mat(a.subs(sub))]

@@ -30,7 +30,7 @@ def _finite(name: str, value: float) -> float:
     except (TypeError, ValueError):
         raise BadInputError(f"{name} must be a number, got {value!r}") from None
     if math.isnan(v) or math.isinf(v):
-        raise BadInputError(f"{name} must be finite, got {value!r}")
+        raise BadInputError(f"{name} must be finite, got {v!r}")
     return v
 
 
@@ -38,7 +38,7 @@ def positive(name: str, value: float) -> float:
     """Return ``value`` as float, or raise :class:`BadInputError` unless finite and > 0."""
     v = _finite(name, value)
     if v <= 0:
-        raise BadInputError(f"{name} must be > 0, got {value!r}")
+        raise BadInputError(f"{name} must be > 0, got {v!r}")
     return v
 
 
@@ -46,7 +46,7 @@ def nonnegative(name: str, value: float) -> float:
     """Return ``value`` as float, or raise :class:`BadInputError` unless finite and >= 0."""
     v = _finite(name, value)
     if v < 0:
-        raise BadInputError(f"{name} must be >= 0, got {value!r}")
+        raise BadInputError(f"{name} must be >= 0, got {v!r}")
     return v
 
 

@@ -83,18 +83,17 @@ def ldl_psd(M) -> tuple[bool, int | None]:
             if any(A[i][k] != 0 for i in range(k + 1, n)):
                 return False, k
             continue
+        rowk = list(A[k])
         for i in range(k + 1, n):
             f = A[i][k] / p
             if f == 0:
                 continue
-            rowk = A[k]
             rowi = A[i]
             for j in range(k + 1, n):
                 rowi[j] -= f * rowk[j]
-            rowi[k] = Fraction(0)
-            A[k][i] = Fraction(0)  # keep the trailing block symmetric for the check
         for i in range(k + 1, n):
             A[i][k] = Fraction(0)
+            A[k][i] = Fraction(0)
     return True, None
 
 
@@ -141,8 +140,11 @@ def _slack(b: BlockCheck) -> float:
 
 
 def float_check(blocks: Mapping[str, tuple[np.ndarray, Sense]],
-                rel_margin: float = DEFAULT_REL_MARGIN) -> FloatCheck:
-    """Eigenvalue check of each symmetrised block against ``rel_margin * max(1, ||M||)``."""
+                rel_margin: float = DEFAULT_REL_MARGIN, abs_margin: float | None = None) -> FloatCheck:
+    """Eigenvalue check of each symmetrised block against ``rel_margin * max(1, ||M||)``.
+
+    With ``abs_margin`` the margin is that absolute number instead.
+    """
     out = []
     for name, (M, sense) in blocks.items():
         M = np.asarray(M, dtype=float)
@@ -153,7 +155,7 @@ def float_check(blocks: Mapping[str, tuple[np.ndarray, Sense]],
         asym = float(np.max(np.abs(M - M.T))) if M.size else 0.0
         eig = np.linalg.eigvalsh(Ms) if M.size else np.zeros(0)
         scale = max(1.0, float(np.max(np.abs(eig))) if eig.size else 1.0)
-        margin = rel_margin * scale
+        margin = rel_margin * scale if abs_margin is None else abs_margin
         if sense == "<=0":
             ext = float(eig.max()) if eig.size else -np.inf
             ok = ext <= -margin
