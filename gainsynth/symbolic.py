@@ -213,18 +213,42 @@ def numeric_patterns(k) -> tuple[list[np.ndarray], np.ndarray]:
     return [np.array(f(*k), dtype=float) for f in fA], np.array(fB(*k), dtype=float)
 
 
+@functools.lru_cache(maxsize=None)
+def _polynomial_tables():
+    """Each pattern entry as [(Fraction coeff, exponents of k1..k4)] for fast exact evaluation."""
+    from fractions import Fraction
+    dec = paper_decomposition()
+
+    def table(M):
+        out = []
+        for i in range(M.shape[0]):
+            row = []
+            for j in range(M.shape[1]):
+                poly = sp.Poly(M[i, j], *dec.k)
+                row.append([(Fraction(int(sp.Rational(c).p), int(sp.Rational(c).q)), mon)
+                            for mon, c in poly.terms()])
+            out.append(row)
+        return out
+    return [table(a) for a in dec.A], table(dec.B)
+
+
 def exact_patterns(k) -> tuple[list[np.ndarray], np.ndarray]:
     """The same patterns as object arrays of Fractions for rational gains ``k``."""
     from fractions import Fraction
-    dec = paper_decomposition()
-    ks = [sp.Rational(Fraction(x).numerator, Fraction(x).denominator) for x in k]
-    sub = dict(zip(dec.k, ks))
+    kq = [Fraction(x) for x in k]
+    tA, tB = _polynomial_tables()
 
-    def conv(M):
-        out = np.empty(M.shape, dtype=object)
-        for i in range(M.shape[0]):
-            for j in range(M.shape[1]):
-                v = sp.Rational(M[i, j].subs(sub))
-                out[i, j] = Fraction(int(v.p), int(v.q))
+    def ev(table):
+        out = np.empty((len(table), len(table[0])), dtype=object)
+        for i, row in enumerate(table):
+            for j, terms in enumerate(row):
+                acc = Fraction(0)
+                for c, mon in terms:
+                    t = c
+                    for x, e in zip(kq, mon):
+                        if e:
+                            t *= x**e
+                    acc += t
+                out[i, j] = acc
         return out
-    return [conv(a) for a in dec.A], conv(dec.B)
+    return [ev(t) for t in tA], ev(tB)

@@ -238,5 +238,35 @@ def fractions_from_json(data) -> np.ndarray:
     return arr
 
 
+def exact_nullspace(M) -> list[list[Fraction]]:
+    """A basis of the null space of a rational matrix (exact Gauss-Jordan elimination)."""
+    A = [[Fraction(v) for v in row] for row in np.asarray(M, dtype=object)]
+    rows, cols = len(A), len(A[0])
+    pivots, r = [], 0
+    for c in range(cols):
+        p = next((i for i in range(r, rows) if A[i][c] != 0), None)
+        if p is None:
+            continue
+        A[r], A[p] = A[p], A[r]
+        piv = A[r][c]
+        A[r] = [x / piv for x in A[r]]
+        for i in range(rows):
+            if i != r and A[i][c] != 0:
+                f = A[i][c]
+                A[i] = [a - f * b for a, b in zip(A[i], A[r])]
+        pivots.append(c)
+        r += 1
+        if r == rows:
+            break
+    basis = []
+    for free in (c for c in range(cols) if c not in pivots):
+        v = [Fraction(0)] * cols
+        v[free] = Fraction(1)
+        for i, pc in enumerate(pivots):
+            v[pc] = -A[i][free]
+        basis.append(v)
+    return basis
+
+
 def names(blocks: Iterable[str]) -> str:
     return ", ".join(blocks)

@@ -68,3 +68,14 @@ def test_rational_json_round_trip():
 def test_float_check_rejects_nan_and_reports_failures():
     fc = float_check({"bad": (np.array([[np.nan]]), "<=0"), "pos": (np.eye(2), "<=0")})
     assert not fc.passed and len(fc.failures()) == 2
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.integers(-3, 3), min_size=12, max_size=12))
+def test_exact_nullspace_agrees_with_sympy(entries):
+    from gainsynth.verify import exact_nullspace
+    M = sp.Matrix(3, 4, entries)
+    basis = exact_nullspace(np.array(M.tolist(), dtype=object))
+    assert len(basis) == len(M.nullspace())
+    for v in basis:
+        assert M * sp.Matrix([sp.Rational(x.numerator, x.denominator) for x in v]) == sp.zeros(3, 1)

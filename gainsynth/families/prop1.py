@@ -153,16 +153,34 @@ class Witness:
 
 def null_vector(k) -> list[Fraction]:
     """An exact rational null vector of the scalar pattern of A1 for rational gains."""
+    from gainsynth.verify import exact_nullspace
     A, _ = symbolic.exact_patterns(k)
-    M = sp.Matrix([[sp.Rational(x.numerator, x.denominator) for x in row] for row in A[0]])
-    ns = M.nullspace()
+    ns = exact_nullspace(A[0])
     if not ns:  # pragma: no cover - A1 always has a zero row
         raise ArithmeticError("A1 unexpectedly non-singular")
     v = ns[0]
-    # normalise: first non-zero entry 1
     piv = next(x for x in v if x != 0)
-    v = v / piv
-    return [Fraction(int(sp.Rational(x).p), int(sp.Rational(x).q)) for x in v]
+    return [x / piv for x in v]
+
+
+@functools.lru_cache(maxsize=None)
+def witness_identity() -> bool:
+    """Check once, for symbolic v, gains and P: rho^T Psi1 rho = gamma v^T P1 v + 2 v^T P2 A1 v.
+
+    rho = [v; 0; 0].  With A1 v = 0 (checked exactly per gain set) the form is
+    gamma v^T P1 v, which is > 0 for every P1 > 0.
+    """
+    cons, variables, names, params = symbolic_system()
+    g = params[0]
+    dec = symbolic.paper_decomposition()
+    vs = sp.Matrix(sp.symbols("v1:5"))
+    rho = sp.Matrix.vstack(vs, sp.zeros(8, 1))
+    psi1 = cons[0].matrix
+    P1 = cons[-1].matrix
+    P2 = sp.Matrix(4, 4, lambda i, j: sp.Symbol(f"p2_{i + 1}{j + 1}"))
+    lhs = (rho.T * psi1 * rho)[0, 0]
+    rhs = g * (vs.T * P1 * vs)[0, 0] + 2 * (vs.T * P2 * dec.A[0] * vs)[0, 0]
+    return sp.expand(lhs - rhs) == 0
 
 
 def witness(gains: Gains, gamma: float) -> Witness:
@@ -171,19 +189,13 @@ def witness(gains: Gains, gamma: float) -> Witness:
     v = null_vector(kq)
     A, _ = symbolic.exact_patterns(kq)
     A1v = [sum(A[0][i, j] * v[j] for j in range(4)) for i in range(4)]
-    cons, variables, names, params = symbolic_system()
-    g, b, Lw, *ks = params
-    gq = decimal_fraction(gamma)
-    sub = {s: sp.Rational(q.numerator, q.denominator) for s, q in zip(ks, kq)}
-    sub[g] = sp.Rational(gq.numerator, gq.denominator)
-    psi1 = cons[0].matrix.xreplace(sub)
-    vs = sp.Matrix([sp.Rational(x.numerator, x.denominator) for x in v])
-    rho = sp.Matrix.vstack(vs, sp.zeros(8, 1))
-    P1 = cons[-1].matrix
-    lhs = sp.expand((rho.T * psi1 * rho)[0, 0])
-    rhs = sp.expand(sub[g] * (vs.T * P1 * vs)[0, 0])
-    pretty = sp.expand((vs.T * P1 * vs)[0, 0]).xreplace({s: sp.Symbol(names[s]) for s in P1.free_symbols})
-    return Witness(v, all(x == 0 for x in A1v), sp.expand(lhs - rhs) == 0, str(pretty))
+    terms = []
+    for i in range(4):
+        for j in range(4):
+            c = v[i] * v[j]
+            if c != 0:
+                terms.append(f"{c}*P1[{i + 1},{j + 1}]")
+    return Witness(v, all(x == 0 for x in A1v), witness_identity(), " + ".join(terms))
 
 
 def witness_value(w: Witness, P1: np.ndarray, gamma: float) -> float:
