@@ -132,6 +132,27 @@ def explain(
     typer.echo(family(name).explain(_gains(k), _disturbance(L, L_dot), gamma=gamma, beta=beta))
 
 
+@app.command()
+def verify(
+    certificate: Path = typer.Argument(..., help="A file written by `gainsynth certify --save`."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Re-check a certificate file exactly, without any solver (exit 0 valid, 1 not)."""
+    from gainsynth.certfile import verify_file
+
+    res = verify_file(certificate)
+    if as_json:
+        typer.echo(json.dumps(res))
+    else:
+        for name, m in res["methods"].items():
+            state = ("valid" if m.get("passed") else "INVALID") if m.get("checked") else "not checkable"
+            typer.echo(f"{name:<12} {m.get('verdict'):<11} {state}: {m.get('detail')}")
+        for p in res["problems"]:
+            typer.echo(f"problem: {p}")
+        typer.echo("certificate valid" if res["passed"] else "certificate NOT valid")
+    raise typer.Exit(0 if res["passed"] else 1)
+
+
 def _register_optional() -> None:
     """Commands living in their own modules."""
     import importlib

@@ -239,6 +239,32 @@ class Prop1Family:
         return MethodResult(self.name, Verdict.UNKNOWN,  # pragma: no cover - proofs are general
                             "the infeasibility proof did not check for these gains", evidence)
 
+    def certificate_data(self, result: MethodResult, gains: Gains, disturbance: Disturbance) -> dict | None:
+        """Exact data of the infeasibility certificate: the null vector v of A1 and gamma."""
+        if result.verdict is not Verdict.INFEASIBLE:
+            return None
+        return {"kind": "prop1-infeasibility", "v": result.evidence["witness"]["v"],
+                "gamma": str(decimal_fraction(result.evidence["gamma"]))}
+
+    def verify_data(self, data: dict, gains: Gains, disturbance: Disturbance, claimed=None) -> tuple[bool, str]:
+        """Re-check exactly: v != 0, A1 v = 0, gamma > 0 (then rho^T Psi1 rho = gamma v^T P1 v > 0)."""
+        try:
+            v = [Fraction(x) for x in data["v"]]
+            gamma = Fraction(data["gamma"])
+        except (KeyError, ValueError, TypeError, ZeroDivisionError) as exc:
+            return False, f"malformed prop1 data ({exc})"
+        if len(v) != 4 or all(x == 0 for x in v):
+            return False, "v must be a non-zero 4-vector"
+        if gamma <= 0:
+            return False, "gamma must be > 0"
+        A, _ = symbolic.exact_patterns(gains.as_fractions())
+        r = [sum(A[0][i, j] * v[j] for j in range(4)) for i in range(4)]
+        if any(x != 0 for x in r):
+            return False, f"A1 v != 0 (residual {[str(x) for x in r]}): not a witness"
+        if not witness_identity():
+            return False, "the symbolic identity rho^T Psi1 rho = gamma v^T P1 v + 2 v^T P2 A1 v failed"
+        return True, "A1 v = 0 exactly with v != 0: rho^T Psi1 rho = gamma v^T P1 v > 0 for every P1 > 0"
+
     def explain(self, gains: Gains, disturbance: Disturbance, *, gamma: float = 1.0,
                 beta: float = 1.0, **_: Any) -> str:
         from gainsynth.explain import explain_prop1

@@ -1,0 +1,56 @@
+"""Certificate files: save, re-check without a solver, reject tampering."""
+import json
+
+import pytest
+
+
+def _save(run_cli, tmp_path, *extra):
+    path = tmp_path / "cert.json"
+    code, out, err = run_cli("certify", "--k", 30, 1, 0.5, 0.001, "--no-sim", "--save", path, *extra)
+    assert path.exists(), err
+    return path
+
+
+def test_fresh_prop1_certificate_verifies(run_cli, tmp_path):
+    path = _save(run_cli, tmp_path, "-m", "prop1")
+    code, out, err = run_cli("verify", path)
+    assert code == 0 and "certificate valid" in out
+
+
+def test_tampered_certificate_fails(run_cli, tmp_path):
+    path = _save(run_cli, tmp_path, "-m", "prop1")
+    doc = json.loads(path.read_text())
+    doc["methods"]["prop1"]["data"]["v"][1] = "-1/31"
+    path.write_text(json.dumps(doc))
+    code, out, _ = run_cli("verify", path)
+    assert code == 1 and "A1 v != 0" in out and "digest mismatch" in out
+
+
+def test_edit_that_keeps_math_valid_is_still_caught_by_the_digest(run_cli, tmp_path):
+    path = _save(run_cli, tmp_path, "-m", "prop1")
+    doc = json.loads(path.read_text())
+    doc["methods"]["prop1"]["data"]["v"] = [str(2 * __import__("fractions").Fraction(x))
+                                            for x in doc["methods"]["prop1"]["data"]["v"]]
+    path.write_text(json.dumps(doc))
+    code, out, _ = run_cli("verify", path)
+    assert code == 1 and "digest mismatch" in out and "INVALID" not in out
+
+
+@pytest.mark.parametrize("content, needle", [
+    ("{not json", "not valid JSON"),
+    ('{"format": "other"}', "not a gainsynth certificate"),
+    ('{"format": "gainsynth-certificate/1"}', "missing field"),
+])
+def test_malformed_certificate_is_bad_input(run_cli, tmp_path, content, needle):
+    p = tmp_path / "c.json"
+    p.write_text(content)
+    code, out, err = run_cli("verify", p)
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_missing_file_and_unwritable_save(run_cli, tmp_path):
+    code, _, err = run_cli("verify", tmp_path / "nope.json")
+    assert code == 2 and "does not exist" in err
+    code, _, err = run_cli("certify", "--k", 30, 1, 0.5, 0.001, "-m", "prop1", "--no-sim",
+                           "--save", tmp_path / "no" / "dir" / "c.json")
+    assert code == 2 and "does not exist" in err
