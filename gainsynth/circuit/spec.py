@@ -1,0 +1,561 @@
+"""Circuit descriptions: data classes, TOML parsing and validation.
+
+A circuit is a sequence of contiguous segments, each flown by one STVSMC on
+one sliding surface (Table 1 of the paper).  The packaged ``paper.toml`` is the
+circuit of Tables 1-2; users can write their own file in the same format (see
+``docs/circuit.md``).  Every malformed input raises :class:`CircuitError` with
+a one-line message naming the file, the segment and the field.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from gainsynth.circuit.errors import CircuitError
+from gainsynth.circuit.surfaces import (
+    AXIS_INDEX,
+    HopfSurface,
+    LogarithmicLineSurface,
+    SlidingSurface,
+    VivianiSurface,
+)
+
+__all__ = [
+    "ACTIVATIONS",
+    "INTEGRATOR_MODES",
+    "REFERENCE_RULES",
+    "TIME_ORIGINS",
+    "DISTURBANCE_PRESETS",
+    "Disturbance",
+    "Segment",
+    "Circuit",
+    "builtin_circuits",
+    "load_circuit",
+    "parse_circuit",
+    "resolve_disturbance",
+]
+
+#: Activation laws: ``"exponential"`` is (74) as printed; ``"step"`` switches hard.
+ACTIVATIONS = ("exponential", "step")
+#: Integrator (Z) handling across segments.
+INTEGRATOR_MODES = ("reset", "carry", "free-running")
+#: How a segment's reference point is obtained.
+REFERENCE_RULES = ("absolute", "previous", "start")
+#: Origin of the time argument of surfaces that depend on time (29).
+TIME_ORIGINS = ("segment", "circuit")
+#: Known disturbance kinds (TOML ``[disturbance] kind``).
+DISTURBANCE_KINDS = ("sine", "constant", "none")
+
+
+# --------------------------------------------------------------------------
+# disturbance
+# --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Disturbance:
+    """Per-axis matched disturbance ``xi_i(t) = A_i sin(w_i t + phi_i) + b_i``.
+
+    Parameters
+    ----------
+    kind : {"sine", "constant", "none"}
+        Family name (kept for reports).
+    amplitude, frequency, phase, offset : tuple of 3 floats
+        ``A`` (m/s^2), ``w`` (rad/s), ``phi`` (rad), ``b`` (m/s^2).
+    name : str
+        Label used in reports (preset name or ``kind``).
+    """
+
+    kind: str = "none"
+    amplitude: tuple = (0.0, 0.0, 0.0)
+    frequency: tuple = (0.0, 0.0, 0.0)
+    phase: tuple = (0.0, 0.0, 0.0)
+    offset: tuple = (0.0, 0.0, 0.0)
+    name: str = ""
+
+    def __call__(self, t):
+        """Evaluate the disturbance at time(s) ``t``; returns shape ``t.shape + (3,)``."""
+        t = np.asarray(t, dtype=float)[..., None]
+        return (np.asarray(self.amplitude) * np.sin(np.asarray(self.frequency) * t
+                                                    + np.asarray(self.phase))
+                + np.asarray(self.offset))
+
+    def kernel_arrays(self):
+        """``(amplitude, frequency, phase, offset)`` as float arrays for the kernel."""
+        return tuple(np.asarray(v, dtype=float) for v in
+                     (self.amplitude, self.frequency, self.phase, self.offset))
+
+    def describe(self):
+        """JSON-serialisable description."""
+        return {"name": self.name or self.kind, "kind": self.kind,
+                "amplitude": list(self.amplitude), "frequency": list(self.frequency),
+                "phase": list(self.phase), "offset": list(self.offset)}
+
+
+#: Named disturbances accepted by ``run_circuit(disturbance=...)`` and the CLI.
+DISTURBANCE_PRESETS = {
+    "paper": Disturbance("sine", (0.35,) * 3, (3.5,) * 3, (0.0,) * 3, (0.0,) * 3, "paper"),
+    "none": Disturbance("none", name="none"),
+}
+
+
+# --------------------------------------------------------------------------
+# segment and circuit
+# --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Segment:
+    """One path segment of a circuit (one row of Table 1).
+
+    Parameters
+    ----------
+    index : int
+        Position in the circuit (0-based, ``S_index`` of Table 1).
+    name : str
+        Label, e.g. ``"looping"``.
+    surface : SlidingSurface
+        The segment's sliding surface.
+    t0, t1 : float
+        Activation interval ``[t_m, t_{m+1})``.
+    reference : tuple of 3 floats or None
+        Reference point ``(x_r, y_r, z_r)`` for ``reference_from="absolute"``.
+    reference_from : {"absolute", "previous", "start"}
+        ``"previous"``: previous segment's reference plus ``reference_offset``;
+        ``"start"``: vehicle position at ``t0`` plus ``reference_offset``.
+    reference_offset : tuple of 3 floats
+        Offset added for the relative rules.
+    time_origin : {"segment", "circuit"}
+        Whether the surface time is ``t - t0`` or ``t`` (matters for (29) only).
+    expected_start, expected_end : tuple of 3 floats or None
+        Published start and end positions (Table 2) for the comparison report.
+    """
+
+    index: int
+    name: str
+    surface: SlidingSurface
+    t0: float
+    t1: float
+    reference: tuple | None = None
+    reference_from: str = "absolute"
+    reference_offset: tuple = (0.0, 0.0, 0.0)
+    time_origin: str = "segment"
+    expected_start: tuple | None = None
+    expected_end: tuple | None = None
+
+    @property
+    def label(self):
+        """``"segment N ('name')"`` with the 1-based number used in Table 2."""
+        return f"segment {self.index + 1} ({self.name!r})"
+
+    def describe(self):
+        """JSON-serialisable description."""
+        return {"index": self.index, "name": self.name, "surface": self.surface.describe(),
+                "t0": self.t0, "t1": self.t1,
+                "reference": None if self.reference is None else list(self.reference),
+                "reference_from": self.reference_from,
+                "reference_offset": list(self.reference_offset),
+                "time_origin": self.time_origin,
+                "expected_start": None if self.expected_start is None else list(self.expected_start),
+                "expected_end": None if self.expected_end is None else list(self.expected_end)}
+
+
+@dataclass(frozen=True)
+class Circuit:
+    """A full aerobatic circuit with its default run options.
+
+    Parameters
+    ----------
+    name : str
+        Circuit name.
+    segments : tuple of Segment
+        Contiguous segments in flight order.
+    source : str
+        Where it was read from (file name or ``"paper.toml"``).
+    description : str
+        Free text.
+    initial_position, initial_velocity : tuple of 3 floats
+        State at ``segments[0].t0``.
+    gains : tuple of 4 floats
+        ``(k1, k2, k3, k4)`` of (43).
+    dt : float
+        Maximum integration step (s).
+    activation : {"exponential", "step"}
+        Switching weight of (73)-(74).
+    activation_n : float
+        ``n`` of (74).
+    integrators : {"reset", "carry", "free-running"}
+        Handling of the super-twisting integrators ``Z`` across segments.
+    disturbance : Disturbance
+        Matched disturbance ``xi(t)``.
+    """
+
+    name: str
+    segments: tuple
+    source: str = "<memory>"
+    description: str = ""
+    initial_position: tuple = (0.0, 0.0, 0.0)
+    initial_velocity: tuple = (0.0, 0.0, 0.0)
+    gains: tuple = (30.0, 1.0, 0.5, 0.001)
+    dt: float = 1e-3
+    activation: str = "exponential"
+    activation_n: float = 20.0
+    integrators: str = "reset"
+    disturbance: Disturbance = field(default_factory=lambda: DISTURBANCE_PRESETS["paper"])
+
+    @property
+    def t_start(self):
+        """Start time of the first segment."""
+        return self.segments[0].t0
+
+    @property
+    def t_end(self):
+        """End time of the last segment."""
+        return self.segments[-1].t1
+
+    def with_options(self, **changes):
+        """Return a copy with some fields replaced (validated like a TOML file)."""
+        new = replace(self, **changes)
+        _validate_options(new, new.source)
+        return new
+
+    def describe(self):
+        """JSON-serialisable description."""
+        return {"name": self.name, "source": self.source, "description": self.description,
+                "initial_position": list(self.initial_position),
+                "initial_velocity": list(self.initial_velocity), "gains": list(self.gains),
+                "dt": self.dt, "activation": self.activation, "activation_n": self.activation_n,
+                "integrators": self.integrators, "disturbance": self.disturbance.describe(),
+                "segments": [s.describe() for s in self.segments]}
+
+
+# --------------------------------------------------------------------------
+# parsing helpers
+# --------------------------------------------------------------------------
+class _Table:
+    """Typed access to one TOML table with error messages that name the place."""
+
+    def __init__(self, data, where, allowed):
+        if not isinstance(data, Mapping):
+            raise CircuitError(f"{where}: expected a table, got {type(data).__name__}")
+        self.data, self.where = data, where
+        unknown = sorted(set(data) - set(allowed))
+        if unknown:
+            raise CircuitError(f"{where}: unknown field {unknown[0]!r} "
+                               f"(allowed: {', '.join(sorted(allowed))})")
+
+    def has(self, key):
+        return key in self.data
+
+    def _get(self, key, default, required):
+        if key not in self.data:
+            if required:
+                raise CircuitError(f"{self.where}: missing field {key!r}")
+            return default, False
+        return self.data[key], True
+
+    def number(self, key, default=None, *, required=True, check=None, what=""):
+        value, present = self._get(key, default, required)
+        if not present:
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise CircuitError(f"{self.where}: field {key!r} must be a finite number, got {value!r}")
+        value = float(value)
+        if check is not None and not check(value):
+            raise CircuitError(f"{self.where}: field {key!r} must be {what}, got {value!r}")
+        return value
+
+    def vector(self, key, default=None, *, required=True, length=3, scalar_ok=False,
+               check=None, what=""):
+        value, present = self._get(key, default, required)
+        if not present:
+            return value
+        if scalar_ok and isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = [value] * length
+        if (not isinstance(value, list) or len(value) != length
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                       for v in value)):
+            shape = f"a list of {length} finite numbers" + (" or a number" if scalar_ok else "")
+            raise CircuitError(f"{self.where}: field {key!r} must be {shape}, got {value!r}")
+        out = tuple(float(v) for v in value)
+        if check is not None and not all(check(v) for v in out):
+            raise CircuitError(f"{self.where}: field {key!r} must have entries {what}, got {value!r}")
+        return out
+
+    def choice(self, key, choices, default=None, *, required=False):
+        value, present = self._get(key, default, required)
+        if not present:
+            return value
+        if not isinstance(value, str) or value not in choices:
+            raise CircuitError(f"{self.where}: field {key!r} must be one of "
+                               f"{', '.join(repr(c) for c in choices)}, got {value!r}")
+        return value
+
+    def string(self, key, default="", *, required=False):
+        value, present = self._get(key, default, required)
+        if present and not isinstance(value, str):
+            raise CircuitError(f"{self.where}: field {key!r} must be a string, got {value!r}")
+        return value
+
+
+def _positive(v):
+    return v > 0.0
+
+
+def _non_negative(v):
+    return v >= 0.0
+
+
+_COMMON_SEGMENT_FIELDS = {"name", "surface", "t0", "t1", "reference", "reference_from",
+                          "reference_offset", "expected_start", "expected_end"}
+_SURFACE_FIELDS = {
+    "line": {"c_prime", "c", "k_l"},
+    "hopf": {"mu", "gamma", "plane", "c_prime_q", "c_q", "k_lq"},
+    "viviani": {"alpha", "r_v", "time_origin"},
+}
+
+
+def _parse_surface(kind, table):
+    if kind == "line":
+        return LogarithmicLineSurface(
+            c_prime=table.vector("c_prime", scalar_ok=True, check=_positive, what="> 0"),
+            c=table.vector("c", scalar_ok=True, check=_non_negative, what=">= 0"),
+            k_l=table.vector("k_l", scalar_ok=True, check=_non_negative, what=">= 0"))
+    if kind == "hopf":
+        mu = table.number("mu")
+        gamma = table.number("gamma")
+        plane, _ = table._get("plane", None, True)
+        if (not isinstance(plane, list) or len(plane) != 2 or not all(isinstance(a, str) for a in plane)
+                or any(a not in AXIS_INDEX for a in plane) or plane[0] == plane[1]):
+            raise CircuitError(f"{table.where}: field 'plane' must be two distinct axes among "
+                               f"'x', 'y', 'z', got {plane!r}")
+        return HopfSurface(mu=mu, gamma=gamma, plane=tuple(plane),
+                           c_prime_q=table.number("c_prime_q", check=_positive, what="> 0"),
+                           c_q=table.number("c_q", check=_non_negative, what=">= 0"),
+                           k_lq=table.number("k_lq", check=_non_negative, what=">= 0"))
+    if kind == "viviani":
+        return VivianiSurface(alpha=table.number("alpha", check=lambda v: v != 0.0, what="non-zero"),
+                              r_v=table.number("r_v", check=_positive, what="> 0"))
+    raise AssertionError(kind)  # pragma: no cover - guarded by the caller
+
+
+def _parse_segment(index, data, source):
+    name = data.get("name") if isinstance(data, Mapping) else None
+    label = f"segment {index + 1}" + (f" ({name!r})" if isinstance(name, str) else "")
+    where = f"{source}: {label}"
+    if not isinstance(data, Mapping):
+        raise CircuitError(f"{where}: expected a table, got {type(data).__name__}")
+    if "name" not in data:
+        raise CircuitError(f"{where}: missing field 'name'")
+    if not isinstance(name, str) or not name:
+        raise CircuitError(f"{where}: field 'name' must be a non-empty string, got {name!r}")
+    if "surface" not in data:
+        raise CircuitError(f"{where}: missing field 'surface'")
+    kind = data["surface"]
+    if not isinstance(kind, str) or kind not in _SURFACE_FIELDS:
+        raise CircuitError(f"{where}: field 'surface' must be one of "
+                           f"{', '.join(repr(k) for k in _SURFACE_FIELDS)}, got {kind!r}")
+    table = _Table(data, where, _COMMON_SEGMENT_FIELDS | _SURFACE_FIELDS[kind])
+    surface = _parse_surface(kind, table)
+    t0, t1 = table.number("t0"), table.number("t1")
+    if not t1 > t0:
+        raise CircuitError(f"{where}: field 't1' must be greater than 't0' ({t0!r}), got {t1!r}")
+    rule = table.choice("reference_from", REFERENCE_RULES, "absolute")
+    if rule == "absolute":
+        reference = table.vector("reference")
+        if table.has("reference_offset"):
+            raise CircuitError(f"{where}: field 'reference_offset' needs reference_from = "
+                               f"'previous' or 'start'")
+        offset = (0.0, 0.0, 0.0)
+    else:
+        if table.has("reference"):
+            raise CircuitError(f"{where}: field 'reference' conflicts with reference_from = {rule!r} "
+                               f"(use 'reference_offset')")
+        if rule == "previous" and index == 0:
+            raise CircuitError(f"{where}: field 'reference_from' = 'previous' is not allowed "
+                               f"on the first segment")
+        reference = None
+        offset = table.vector("reference_offset", (0.0, 0.0, 0.0), required=False)
+    time_origin = table.choice("time_origin", TIME_ORIGINS, "segment") if kind == "viviani" else "segment"
+    return Segment(index=index, name=name, surface=surface, t0=t0, t1=t1, reference=reference,
+                   reference_from=rule, reference_offset=offset, time_origin=time_origin,
+                   expected_start=table.vector("expected_start", None, required=False),
+                   expected_end=table.vector("expected_end", None, required=False))
+
+
+def _parse_disturbance(data, where):
+    table = _Table(data, where, {"kind", "name", "amplitude", "frequency", "phase", "value"})
+    kind = table.choice("kind", DISTURBANCE_KINDS, required=True)
+    name = table.string("name", kind)
+    zero = (0.0, 0.0, 0.0)
+    if kind == "sine":
+        return Disturbance("sine", table.vector("amplitude", scalar_ok=True),
+                           table.vector("frequency", scalar_ok=True),
+                           table.vector("phase", zero, required=False, scalar_ok=True), zero, name)
+    extra = sorted({"amplitude", "frequency", "phase"} & set(data))
+    if extra:
+        raise CircuitError(f"{where}: field {extra[0]!r} is not used by kind = {kind!r}")
+    if kind == "constant":
+        return Disturbance("constant", offset=table.vector("value", scalar_ok=True), name=name)
+    if table.has("value"):
+        raise CircuitError(f"{where}: field 'value' is not used by kind = 'none'")
+    return Disturbance("none", name=name)
+
+
+def resolve_disturbance(spec, *, where="disturbance"):
+    """Turn a run option into a :class:`Disturbance`.
+
+    Parameters
+    ----------
+    spec : Disturbance, str or mapping
+        An object, a preset name from :data:`DISTURBANCE_PRESETS`, or a table
+        in the TOML ``[disturbance]`` format.
+    where : str
+        Prefix for error messages.
+
+    Returns
+    -------
+    Disturbance
+
+    Raises
+    ------
+    CircuitError
+        Unknown preset name or malformed table.
+    """
+    if isinstance(spec, Disturbance):
+        return spec
+    if isinstance(spec, str):
+        if spec not in DISTURBANCE_PRESETS:
+            raise CircuitError(f"unknown disturbance {spec!r} (known: {', '.join(DISTURBANCE_PRESETS)})")
+        return DISTURBANCE_PRESETS[spec]
+    if isinstance(spec, Mapping):
+        return _parse_disturbance(spec, where)
+    raise CircuitError(f"{where}: expected a disturbance name or table, got {type(spec).__name__}")
+
+
+def _validate_options(circuit, source):
+    gains = circuit.gains
+    if (len(gains) != 4 or any(isinstance(g, bool) or not isinstance(g, (int, float))
+                               or not math.isfinite(g) or g <= 0 for g in gains)):
+        raise CircuitError(f"{source}: gains must be four positive numbers (k1, k2, k3, k4), got {gains!r}")
+    if isinstance(circuit.dt, bool) or not isinstance(circuit.dt, (int, float)) \
+            or not math.isfinite(circuit.dt) or circuit.dt <= 0:
+        raise CircuitError(f"{source}: dt must be a positive number, got {circuit.dt!r}")
+    if circuit.activation not in ACTIVATIONS:
+        raise CircuitError(f"{source}: activation must be one of {', '.join(ACTIVATIONS)}, "
+                           f"got {circuit.activation!r}")
+    if isinstance(circuit.activation_n, bool) or not isinstance(circuit.activation_n, (int, float)) \
+            or not math.isfinite(circuit.activation_n) or circuit.activation_n <= 0:
+        raise CircuitError(f"{source}: activation_n must be a positive number, got {circuit.activation_n!r}")
+    if circuit.integrators not in INTEGRATOR_MODES:
+        raise CircuitError(f"{source}: integrators must be one of {', '.join(INTEGRATOR_MODES)}, "
+                           f"got {circuit.integrators!r}")
+    if not isinstance(circuit.disturbance, Disturbance):
+        raise CircuitError(f"{source}: disturbance must be a Disturbance")
+
+
+def parse_circuit(data, source="<memory>"):
+    """Build a :class:`Circuit` from a decoded TOML document.
+
+    Parameters
+    ----------
+    data : mapping
+        Decoded TOML (tables ``circuit``, ``controller``, ``simulation``,
+        ``disturbance`` and the array ``segments``).
+    source : str
+        Name used as the prefix of error messages.
+
+    Returns
+    -------
+    Circuit
+
+    Raises
+    ------
+    CircuitError
+        On any missing, unknown or ill-typed field.
+    """
+    top = _Table(data, source, {"circuit", "controller", "simulation", "disturbance", "segments"})
+    head = _Table(data.get("circuit", {}), f"{source}: [circuit]",
+                  {"name", "description", "initial_position", "initial_velocity"})
+    ctrl = _Table(data.get("controller", {}), f"{source}: [controller]",
+                  {"gains", "activation", "activation_n", "integrators"})
+    sim = _Table(data.get("simulation", {}), f"{source}: [simulation]", {"dt"})
+    defaults = Circuit(name="", segments=())
+    if not top.has("segments"):
+        raise CircuitError(f"{source}: missing field 'segments' (an array of [[segments]] tables)")
+    raw_segments = data["segments"]
+    if not isinstance(raw_segments, list) or not raw_segments:
+        raise CircuitError(f"{source}: field 'segments' must be a non-empty array of tables")
+    segments = tuple(_parse_segment(i, s, source) for i, s in enumerate(raw_segments))
+    for prev, seg in zip(segments, segments[1:]):
+        if not math.isclose(prev.t1, seg.t0, rel_tol=0.0, abs_tol=1e-9):
+            raise CircuitError(f"{source}: {seg.label}: field 't0' must equal t1 = {prev.t1!r} of "
+                               f"{prev.label} (segments are contiguous), got {seg.t0!r}")
+    disturbance = (_parse_disturbance(data["disturbance"], f"{source}: [disturbance]")
+                   if "disturbance" in data else defaults.disturbance)
+    circuit = Circuit(
+        name=head.string("name", Path(source).stem),
+        segments=segments,
+        source=source,
+        description=head.string("description", ""),
+        initial_position=head.vector("initial_position", defaults.initial_position, required=False),
+        initial_velocity=head.vector("initial_velocity", defaults.initial_velocity, required=False),
+        gains=ctrl.vector("gains", defaults.gains, required=False, length=4, check=_positive, what="> 0"),
+        dt=sim.number("dt", defaults.dt, required=False, check=_positive, what="> 0"),
+        activation=ctrl.choice("activation", ACTIVATIONS, defaults.activation),
+        activation_n=ctrl.number("activation_n", defaults.activation_n, required=False,
+                                 check=_positive, what="> 0"),
+        integrators=ctrl.choice("integrators", INTEGRATOR_MODES, defaults.integrators),
+        disturbance=disturbance,
+    )
+    _validate_options(circuit, source)
+    return circuit
+
+
+def builtin_circuits():
+    """Names of the circuits packaged with gainsynth (``load_circuit(name)``)."""
+    return sorted(p.name[:-5] for p in resources.files("gainsynth.circuit").iterdir()
+                  if p.name.endswith(".toml"))
+
+
+def load_circuit(name_or_path):
+    """Load a circuit by built-in name (``"paper"``) or from a TOML file.
+
+    Parameters
+    ----------
+    name_or_path : str, os.PathLike or Circuit
+        Built-in name, path to a TOML file, or an already built circuit
+        (returned unchanged).
+
+    Returns
+    -------
+    Circuit
+
+    Raises
+    ------
+    CircuitError
+        Unknown name, unreadable file, invalid TOML or malformed circuit.
+    """
+    if isinstance(name_or_path, Circuit):
+        return name_or_path
+    text_name = str(name_or_path)
+    if isinstance(name_or_path, str) and text_name in builtin_circuits():
+        source = f"{text_name}.toml"
+        text = resources.files("gainsynth.circuit").joinpath(source).read_text(encoding="utf-8")
+    else:
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise CircuitError(f"unknown circuit {text_name!r}: not a built-in circuit "
+                               f"({', '.join(builtin_circuits())}) and no such file")
+        source = text_name
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise CircuitError(f"{source}: cannot read: {exc}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CircuitError(f"{source}: invalid TOML: {' '.join(str(exc).split())}") from exc
+    return parse_circuit(data, source)
