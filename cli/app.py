@@ -156,7 +156,9 @@ def verify(
 def _register_optional() -> None:
     """Commands living in their own modules."""
     import importlib
-    for mod, names in (("gainsynth.cli.simulate", ("simulate",)),):
+    for mod, names in (("gainsynth.cli.simulate", ("simulate",)), ("gainsynth.cli.sweep", ("sweep",)),
+                       ("gainsynth.cli.report", ("report",)), ("gainsynth.cli.check", ("check",)),
+                       ("gainsynth.cli.search", ("search",))):
         try:
             m = importlib.import_module(mod)
         except ModuleNotFoundError as exc:  # module not written yet

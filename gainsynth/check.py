@@ -1,0 +1,384 @@
+"""CI gate: re-certify named gain sets and check the bounds they must keep.
+
+A check file is TOML::
+
+    min_margin = 1e-9                 # optional, for every gain set
+
+    [[gainset]]
+    name = "paper"                    # required, unique
+    k = [30, 1, 0.5, 0.001]           # required: k1 k2 k3 k4
+    L = 0.606                         # optional (default: the paper's); also L_dot
+    require = "ellipsoid"             # method that must certify (default ellipsoid)
+    max_S_norm = 2e-3                 # optional bounds the certificate must keep
+    max_Z_norm = 0.8
+    # max_T_bound = 5.0               # (finite-time settling bound)
+    # min_margin = 1e-8               # least float re-check slack of the required certificate
+    # methods = ["ellipsoid", "finite-time"]
+    # [gainset.options]  gamma = 1.0, beta = 1.0, minimise = "S"
+
+:func:`load_check_file` validates everything before anything is solved and
+raises :class:`BadInputError` naming the line (TOML syntax), or the gain set,
+field and line (bad or missing field).  :func:`run_checks` re-certifies each
+gain set; :func:`junit_xml` renders the outcome for CI systems.
+"""
+from __future__ import annotations
+
+import math
+import re
+import time
+import tomllib
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from gainsynth.errors import BadInputError, GainsynthError
+from gainsynth.gains import Disturbance, Gains, nonnegative, positive
+
+#: ``max_<field>`` limits: field name in the method's key numbers, method that reports it, label.
+LIMITS = {
+    "max_S_norm": ("S_norm", "ellipsoid", "‖S‖ bound"),
+    "max_Z_norm": ("Z_norm", "ellipsoid", "‖Z‖ bound"),
+    "max_T_bound": ("T_bound", "finite-time", "finite-time bound T"),
+}
+GAINSET_FIELDS = ("name", "k", "L", "L_dot", "require", "methods", "min_margin", "options",
+                  "description", *LIMITS)
+TOP_LEVEL_FIELDS = ("gainset", "min_margin")
+OPTION_FIELDS = {"gamma": "positive", "beta": "positive", "minimise": "S|Z"}
+#: The built-in families; a limit is read from its LIMITS method unless the gain set requires a plug-in.
+BUILTIN_METHODS = ("prop1", "ellipsoid", "finite-time")
+
+
+def limit_source(key: str, require: str) -> str:
+    """Method whose evidence holds the number limited by ``key``.
+
+    The built-in provider (ellipsoid for ``max_S_norm``/``max_Z_norm``,
+    finite-time for ``max_T_bound``), or the required method when that is a
+    plug-in family registered in :data:`gainsynth.certify.FAMILIES`.
+    """
+    return LIMITS[key][1] if require in BUILTIN_METHODS else require
+
+
+@dataclass
+class GainSetSpec:
+    """One ``[[gainset]]`` of a check file, validated."""
+
+    name: str
+    gains: Gains
+    disturbance: Disturbance
+    require: str
+    methods: tuple[str, ...]
+    limits: dict[str, float]
+    min_margin: float | None
+    options: dict
+    line: int | None = None
+
+
+@dataclass
+class GainSetResult:
+    """Outcome of re-certifying one gain set.
+
+    ``failures`` lists why it fails (empty when it passes); ``error`` is set
+    when certification itself raised (reported as a JUnit ``<error>``).
+    """
+
+    spec: GainSetSpec
+    failures: list[str] = field(default_factory=list)
+    numbers: dict = field(default_factory=dict)
+    verdicts: dict = field(default_factory=dict)
+    seconds: float = 0.0
+    error: str | None = None
+
+    @property
+    def passed(self) -> bool:
+        return not self.failures and self.error is None
+
+    def summary(self) -> str:
+        s = self.spec
+        if self.error:
+            return f"ERROR {s.name}: {self.error}"
+        if self.failures:
+            return f"FAIL  {s.name}: " + "; ".join(self.failures)
+        parts = [f"{s.require} certified"]
+        for key, limit in s.limits.items():
+            fname, _, label = LIMITS[key]
+            v = self.numbers.get(fname)
+            parts.append(f"{label} {v:.4g} <= {limit:.4g} (headroom x{limit / v:.3g})" if v else
+                         f"{label} {v} <= {limit:.4g}")
+        margin = margin_of(self.numbers)
+        if margin is not None:
+            parts.append(f"re-check slack {margin:.3g}")
+        return f"PASS  {s.name}: " + ", ".join(parts)
+
+
+def margin_of(numbers: dict) -> float | None:
+    """The float re-check margin a certificate achieved.
+
+    ``min_float_slack`` (smallest eigenvalue slack over the re-checked LMI
+    blocks, measured) when the family reports it, else its stated
+    ``float_margin``; None when neither is reported.
+    """
+    for key in ("min_float_slack", "float_margin"):
+        v = numbers.get(key)
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+            return float(v)
+    return None
+
+
+# ----------------------------------------------------------------------------- parsing
+def _header_lines(text: str) -> list[int]:
+    """1-based lines of the ``[[gainset]]`` headers, in order."""
+    pat = re.compile(r"^\s*\[\[\s*gainset\s*\]\]")
+    return [i for i, line in enumerate(text.splitlines(), start=1) if pat.match(line)]
+
+
+def _field_line(text: str, start: int | None, key: str) -> int | None:
+    """1-based line of ``key = ...`` in the table whose header is on line ``start``.
+
+    ``start=None`` searches the top level (before the first table).  Sub-tables
+    of a gain set (``[gainset.options]``) belong to it; ``key`` may name one.
+    """
+    lines = text.splitlines()
+    pat = re.compile(rf'^\s*(?:"{re.escape(key)}"|{re.escape(key)})\s*=')
+    for i in range(start if start is not None else 0, len(lines)):
+        line = lines[i]
+        if re.match(r"^\s*\[", line):
+            if start is None:
+                break
+            if re.match(rf"^\s*\[\s*gainset\.{re.escape(key)}\s*\]", line):
+                return i + 1
+            if re.match(r"^\s*\[\s*gainset\.", line):
+                continue
+            break
+        if pat.match(line):
+            return i + 1
+    return None
+
+
+def _where(path: Path, line: int | None) -> str:
+    return f"{path} line {line}" if line else str(path)
+
+
+def _number(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise BadInputError(f"expected a number, got {value!r}")
+    return float(value)
+
+
+def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
+    """Parse and validate a check file.
+
+    Returns
+    -------
+    gainsets : list of GainSetSpec
+    top : dict
+        Top-level settings (``min_margin``).
+
+    Raises
+    ------
+    BadInputError
+        Unreadable file; TOML syntax error (``line N, column M``); an unknown
+        or missing field, a wrong type or a value out of range (gain set name,
+        field and line).
+    """
+    from gainsynth.certify import resolve_methods
+    from gainsynth.sweep import toml_error_line
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise BadInputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise BadInputError(f"{path}: {toml_error_line(exc, text)}") from None
+
+    top: dict = {}
+    for key, value in data.items():
+        if key not in TOP_LEVEL_FIELDS:
+            raise BadInputError(f"{_where(path, _field_line(text, None, key))}: unknown top-level field {key!r}; "
+                                f"expected [[gainset]] tables and optionally min_margin")
+    if "min_margin" in data:
+        try:
+            top["min_margin"] = nonnegative("min_margin", _number(data["min_margin"]))
+        except BadInputError as exc:
+            raise BadInputError(f"{_where(path, _field_line(text, None, 'min_margin'))}: min_margin: {exc}") from None
+    sets = data.get("gainset")
+    if not isinstance(sets, list) or not sets or not all(isinstance(s, dict) for s in sets):
+        raise BadInputError(f"{path}: no [[gainset]] tables (each needs name and k = [k1, k2, k3, k4])")
+    headers = _header_lines(text)
+    out: list[GainSetSpec] = []
+    seen: dict[str, int] = {}
+    for i, raw in enumerate(sets):
+        hline = headers[i] if i < len(headers) else None
+        label = repr(raw.get("name")) if isinstance(raw.get("name"), str) else f"#{i + 1}"
+
+        def bad(fieldname: str, msg: str, *, _h=hline, _label=label) -> BadInputError:
+            line = _field_line(text, _h, fieldname) if fieldname else None
+            line = line or _h
+            return BadInputError(f"{_where(path, line)}: gain set {_label}: {fieldname + ': ' if fieldname else ''}{msg}")
+
+        for key in raw:
+            if key not in GAINSET_FIELDS:
+                raise bad(key, f"unknown field; expected one of {', '.join(GAINSET_FIELDS)}")
+        if "name" not in raw:
+            raise bad("", "missing field 'name'")
+        name = raw["name"]
+        if not isinstance(name, str) or not name.strip():
+            raise bad("name", "must be a non-empty string")
+        if name in seen:
+            raise bad("name", f"duplicate name (first used by gain set #{seen[name] + 1})")
+        seen[name] = i
+        if "k" not in raw:
+            raise bad("", "missing field 'k' (the four gains [k1, k2, k3, k4])")
+        k = raw["k"]
+        if not isinstance(k, list) or len(k) != 4:
+            raise bad("k", f"must be an array of four numbers [k1, k2, k3, k4], got {k!r}")
+        try:
+            gains = Gains(*(_number(x) for x in k))
+        except BadInputError as exc:
+            raise bad("k", str(exc)) from None
+        dist_args = {}
+        for f in ("L", "L_dot"):
+            if f in raw:
+                try:
+                    dist_args[f] = positive(f, _number(raw[f]))
+                except BadInputError as exc:
+                    raise bad(f, str(exc)) from None
+        disturbance = Disturbance.with_defaults(dist_args.get("L"), dist_args.get("L_dot"))
+        try:
+            require = resolve_methods(raw.get("require", "ellipsoid"))[0] if isinstance(
+                raw.get("require", "ellipsoid"), str) else None
+        except BadInputError as exc:
+            raise bad("require", str(exc)) from None
+        if require is None:
+            raise bad("require", "must be a method name (ellipsoid, finite-time, prop1)")
+        limits = {}
+        for key in LIMITS:
+            if key in raw:
+                try:
+                    limits[key] = positive(key, _number(raw[key]))
+                except BadInputError as exc:
+                    raise bad(key, str(exc)) from None
+        methods_raw = raw.get("methods", [])
+        if isinstance(methods_raw, str):
+            methods_raw = [methods_raw]
+        if not isinstance(methods_raw, list) or not all(isinstance(m, str) for m in methods_raw):
+            raise bad("methods", "must be a method name or an array of method names")
+        needed = [require] + list(methods_raw) + [limit_source(key, require) for key in limits]
+        try:
+            methods = resolve_methods(needed)
+        except BadInputError as exc:
+            raise bad("methods", str(exc)) from None
+        min_margin = None
+        if "min_margin" in raw:
+            try:
+                min_margin = nonnegative("min_margin", _number(raw["min_margin"]))
+            except BadInputError as exc:
+                raise bad("min_margin", str(exc)) from None
+        options = raw.get("options", {})
+        if not isinstance(options, dict):
+            raise bad("options", "must be a table, e.g. [gainset.options] gamma = 1.0")
+        clean_opts = {}
+        for key, value in options.items():
+            if key not in OPTION_FIELDS:
+                raise bad("options", f"unknown option {key!r}; expected one of {', '.join(OPTION_FIELDS)}")
+            if OPTION_FIELDS[key] == "positive":
+                try:
+                    clean_opts[key] = positive(key, _number(value))
+                except BadInputError as exc:
+                    raise bad("options", str(exc)) from None
+            else:
+                if not isinstance(value, str) or value.upper() not in ("S", "Z"):
+                    raise bad("options", f"minimise must be \"S\" or \"Z\", got {value!r}")
+                clean_opts[key] = value.upper()
+        out.append(GainSetSpec(name, gains, disturbance, require, methods, limits, min_margin, clean_opts, hline))
+    return out, top
+
+
+# ----------------------------------------------------------------------------- running
+def check_gainset(spec: GainSetSpec, *, min_margin: float | None = None) -> GainSetResult:
+    """Re-certify one gain set and compare with its limits.
+
+    ``min_margin`` (the command line's) and the gain set's own apply
+    together: the stricter one wins.
+    """
+    from gainsynth.certify import certify
+    from gainsynth.sweep import key_numbers
+
+    res = GainSetResult(spec)
+    t0 = time.perf_counter()
+    try:
+        report = certify(spec.gains, spec.disturbance, methods=spec.methods, require=spec.require,
+                         options=spec.options)
+    except GainsynthError as exc:
+        res.error = f"certification failed: {exc}"
+        res.seconds = time.perf_counter() - t0
+        return res
+    res.seconds = time.perf_counter() - t0
+    numbers_by_method = {m: key_numbers(r.evidence) for m, r in report.results.items()}
+    res.verdicts = {m: r.verdict.value for m, r in report.results.items()}
+    req = report.results[spec.require]
+    res.numbers = {k: v for k, v in numbers_by_method[spec.require].items()
+                   if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    if not req.certified:
+        res.failures.append(f"not certified: {spec.require} says {req.verdict.value}: {req.reason}")
+    for key, limit in spec.limits.items():
+        fname, _, label = LIMITS[key]
+        method = limit_source(key, spec.require)
+        r = report.results[method]
+        v = numbers_by_method[method].get(fname)
+        if not r.certified:
+            if method != spec.require:
+                res.failures.append(f"{key}: {method} did not certify ({r.verdict.value}), so no {label}")
+            continue
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+            res.failures.append(f"{key}: {method} reported no {fname}")
+            continue
+        res.numbers[fname] = float(v)
+        if v > limit:
+            res.failures.append(f"bound exceeded: {label} {v:.6g} > {key} = {limit:.6g}")
+    margins = [m for m in (min_margin, spec.min_margin) if m is not None]
+    if margins and req.certified:
+        need = max(margins)
+        got = margin_of(numbers_by_method[spec.require])
+        if got is None:
+            res.failures.append(f"margin: {spec.require} reported no re-check margin (min_margin = {need:.3g})")
+        elif got < need:
+            res.failures.append(f"margin below minimum: float re-check slack {got:.3g} < min_margin {need:.3g}")
+    return res
+
+
+def run_checks(specs: list[GainSetSpec], *, min_margin: float | None = None,
+               on_result: Callable[[GainSetResult], None] | None = None) -> list[GainSetResult]:
+    """Check every gain set in order (``on_result`` is called after each)."""
+    out = []
+    for s in specs:
+        r = check_gainset(s, min_margin=min_margin)
+        out.append(r)
+        if on_result is not None:
+            on_result(r)
+    return out
+
+
+def junit_xml(results: list[GainSetResult], suite: str = "gainsynth check") -> ET.ElementTree:
+    """JUnit XML: one ``<testcase>`` per gain set, ``<failure>``/``<error>`` when it fails."""
+    total = sum(r.seconds for r in results)
+    root = ET.Element("testsuites", name=suite, tests=str(len(results)),
+                      failures=str(sum(1 for r in results if r.failures and not r.error)),
+                      errors=str(sum(1 for r in results if r.error)), time=f"{total:.3f}")
+    ts = ET.SubElement(root, "testsuite", name=suite, tests=root.get("tests"), failures=root.get("failures"),
+                       errors=root.get("errors"), time=root.get("time"))
+    for r in results:
+        tc = ET.SubElement(ts, "testcase", classname="gainsynth.check", name=r.spec.name, time=f"{r.seconds:.3f}")
+        if r.error:
+            ET.SubElement(tc, "error", message=r.error, type="CertificationError").text = r.error
+        elif r.failures:
+            el = ET.SubElement(tc, "failure", message="; ".join(r.failures), type="CheckFailed")
+            el.text = "\n".join(r.failures)
+        so = ET.SubElement(tc, "system-out")
+        so.text = r.summary() + "\n" + "\n".join(
+            f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}" for k, v in sorted(r.numbers.items()))
+    ET.indent(root)
+    return ET.ElementTree(root)

@@ -1,0 +1,153 @@
+"""Executors for sweeps: one :class:`concurrent.futures.Executor` interface, three back-ends.
+
+``process``
+    A :class:`~concurrent.futures.ProcessPoolExecutor` of long-lived worker
+    processes (``spawn`` start method, so it is safe from threaded parents).
+    Every worker keeps its interpreter for the whole sweep, so the families'
+    per-process caches (compiled, parametrised CVXPY problems, symbolic
+    proofs) are built once per worker, not once per point.
+``dask``
+    ``dask.distributed``: ``Client(address).get_executor()`` for a running
+    scheduler, or a :class:`~distributed.LocalCluster` of ``workers``
+    single-threaded worker processes when no address is given.  Dask workers
+    are long-lived too, so the same caches apply.
+``inline``
+    Runs each task in the calling thread when it is submitted (no
+    parallelism); for debugging, profiling and in-process tests.
+"""
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from typing import Iterator
+
+from gainsynth.errors import BadInputError
+
+#: Executor kinds accepted by :func:`open_executor`.
+EXECUTOR_KINDS = ("process", "dask", "inline")
+
+
+def default_workers() -> int:
+    """``min(2, number of usable CPUs)``: the default ``--workers``."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - non-Linux
+        n = os.cpu_count() or 1
+    return max(1, min(2, n))
+
+
+class InlineExecutor(Executor):
+    """An :class:`~concurrent.futures.Executor` that runs each task at ``submit`` time."""
+
+    def __init__(self) -> None:
+        self._shutdown = False
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        if self._shutdown:
+            raise RuntimeError("cannot submit after shutdown")
+        fut: Future = Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - delivered through the future
+            if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+                raise
+            fut.set_exception(exc)
+        return fut
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._shutdown = True
+
+
+def check_executor_args(kind: str = "process", workers: int | None = None,
+                        scheduler: str | None = None) -> tuple[str, int]:
+    """Validate executor arguments without opening anything; returns ``(kind, workers)``.
+
+    Raises
+    ------
+    BadInputError
+        Unknown kind, ``--scheduler`` without dask, or ``workers < 1``.
+    """
+    kind = (kind or "process").lower()
+    if scheduler and kind == "process":
+        kind = "dask"
+    if kind not in EXECUTOR_KINDS:
+        raise BadInputError(f"unknown executor {kind!r}; choose from {', '.join(EXECUTOR_KINDS)}")
+    if scheduler and kind != "dask":
+        raise BadInputError("--scheduler needs --executor dask")
+    n = default_workers() if workers is None else int(workers)
+    if n < 1:
+        raise BadInputError(f"--workers must be >= 1, got {n}")
+    return kind, n
+
+
+@contextlib.contextmanager
+def open_executor(kind: str = "process", workers: int | None = None,
+                  scheduler: str | None = None) -> Iterator[tuple[Executor, str]]:
+    """Open an executor; yields ``(executor, description, slots)`` and shuts it down on exit.
+
+    ``slots`` is the number of tasks that can run at once (worker processes,
+    or the total worker threads of an external dask cluster); callers size
+    their chunks and in-flight queue with it.
+
+    Parameters
+    ----------
+    kind : {"process", "dask", "inline"}
+        Back-end (see the module docstring).  ``scheduler`` implies ``dask``.
+    workers : int, optional
+        Worker processes (default :func:`default_workers`).  Ignored for an
+        external dask scheduler (its workers are whatever it has).
+    scheduler : str, optional
+        Address of a running dask scheduler (``tcp://host:8786``).
+
+    Raises
+    ------
+    BadInputError
+        Unknown kind, ``workers < 1``, dask not installed, or the scheduler
+        cannot be reached.
+    """
+    kind, n = check_executor_args(kind, workers, scheduler)
+
+    if kind == "inline":
+        ex = InlineExecutor()
+        try:
+            yield ex, "inline (current process)", 1
+        finally:
+            ex.shutdown()
+        return
+
+    if kind == "process":
+        ex = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+        try:
+            yield ex, f"{n} local worker process{'es' if n != 1 else ''}", n
+        finally:
+            ex.shutdown(wait=True, cancel_futures=True)
+        return
+
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise BadInputError("--executor dask needs dask.distributed: pip install 'gainsynth[dask]'") from None
+    cluster = None
+    try:
+        if scheduler:
+            try:
+                client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise BadInputError(f"cannot reach dask scheduler {scheduler}: {exc}") from None
+            n = max(1, sum(client.nthreads().values()))
+            desc = f"dask scheduler {scheduler} ({n} worker thread{'s' if n != 1 else ''})"
+        else:
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+            desc = f"dask LocalCluster ({n} worker process{'es' if n != 1 else ''})"
+    except BadInputError:
+        raise
+    try:
+        yield client.get_executor(pure=False), desc, n
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
