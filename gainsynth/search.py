@@ -1,0 +1,204 @@
+"""Gain search and synthesis with the ellipsoid certificate inside.
+
+``search_gains`` runs a coarse grid (warm start) followed by a bounded
+Nelder-Mead over log(k) with the SDP + exact verification inside.  Every
+reported candidate carries a verified certificate.  It never loops forever:
+the number of certify calls is capped by ``budget``.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gainsynth.errors import BadInputError
+from gainsynth.families.ellipsoid import EllipsoidFamily
+from gainsynth.gains import Disturbance, Gains
+
+NAMES = ("k1", "k2", "k3", "k4")
+
+
+@dataclass
+class Candidate:
+    gains: Gains
+    S_norm: float
+    Z_norm: float
+    objective: float
+    result: object = field(repr=False, default=None)
+
+    def to_json(self) -> dict:
+        return {"gains": self.gains.to_json(), "S_norm": self.S_norm, "Z_norm": self.Z_norm,
+                "objective": self.objective,
+                "evidence": getattr(self.result, "evidence", None)}
+
+
+@dataclass
+class SearchResult:
+    found: bool
+    reason: str
+    best: list
+    evaluations: int
+    seconds: float
+    target_S: float | None = None
+
+    def to_json(self) -> dict:
+        return {"found": self.found, "reason": self.reason, "target_S": self.target_S,
+                "evaluations": self.evaluations, "seconds": self.seconds,
+                "best": [c.to_json() for c in self.best]}
+
+
+def _check_bounds(k_bounds: dict, fixed: dict) -> dict:
+    out = {}
+    for n in NAMES:
+        if n in fixed:
+            v = float(fixed[n])
+            Gains(**{m: (v if m == n else 1.0) for m in NAMES})  # validates sign
+            out[n] = (v, v)
+            continue
+        if n not in k_bounds:
+            raise BadInputError(f"give bounds for {n} (k_bounds) or fix it (fixed)")
+        lo, hi = (float(x) for x in k_bounds[n])
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise BadInputError(f"bounds of {n} must be finite")
+        if lo > hi:
+            raise BadInputError(f"contradictory bounds for {n}: min {lo} > max {hi}")
+        if lo <= 0 and n in ("k1", "k3"):
+            raise BadInputError(f"{n} must be > 0: lower bound {lo}")
+        if lo < 0:
+            raise BadInputError(f"{n} must be >= 0: lower bound {lo}")
+        out[n] = (lo, hi)
+    for n in k_bounds:
+        if n not in NAMES:
+            raise BadInputError(f"unknown gain {n!r} in k_bounds")
+    return out
+
+
+def physical_floor_S(L: float, k1_max: float, k2_max: float = 0.0) -> float:
+    """Below this no certificate can bound ||S|| (no ||Z|| bound is below L, cascade with Z = L)."""
+    # a constant disturbance xi = L e keeps S = 0, Z = -L e: ||Z|| >= L is reachable, and a sign
+    # flip of xi gives ||Z + xi|| -> 2L; the ultimate bound can then not be below r with
+    # k1 r^(1/2) + k2 r = 2L (see theory-sound.md, 'Physical limits')
+    c = 2 * L
+    if k2_max > 0:
+        sq = (-k1_max + math.sqrt(k1_max ** 2 + 4 * k2_max * c)) / (2 * k2_max)
+        return 0.5 * sq * sq
+    return 0.5 * (c / k1_max) ** 2
+
+
+def search_gains(disturbance: Disturbance, *, k_bounds: dict, target_S: float | None = None,
+                 minimise: str = "S", fixed: dict | None = None, n_best: int = 3,
+                 budget: int = 40, grid_points: int = 3) -> SearchResult:
+    """Find certified gains minimising the certified bound on ||S|| (or ||Z||).
+
+    ``k_bounds``: {name: (min, max)}; ``fixed``: {name: value}; ``budget``: max
+    number of certify calls (grid + optimiser).  Returns found=False with the
+    reason when nothing certified meets ``target_S``.
+    """
+    t0 = time.perf_counter()
+    if minimise not in ("S", "Z"):
+        raise BadInputError(f"minimise must be 'S' or 'Z', got {minimise!r}")
+    if budget < 1 or n_best < 1:
+        raise BadInputError("budget and n_best must be >= 1")
+    fixed = dict(fixed or {})
+    bounds = _check_bounds(dict(k_bounds), fixed)
+    if target_S is not None:
+        if not (target_S > 0):
+            raise BadInputError("target_S must be > 0")
+        floor = physical_floor_S(disturbance.L, bounds["k1"][1], bounds["k2"][1])
+        if target_S < floor:
+            return SearchResult(False, f"target ||S|| <= {target_S:.3g} is below the physical floor "
+                                f"~{floor:.3g} for k1 <= {bounds['k1'][1]:g} (a sign-flipping "
+                                f"disturbance of norm L drives ||S|| to about (2L/k1)^2): unreachable.",
+                                [], 0, time.perf_counter() - t0, target_S)
+    fam = EllipsoidFamily()
+    free = [n for n in NAMES if bounds[n][0] < bounds[n][1]]
+    cache: dict = {}
+    evals = [0]
+
+    def to_gains(y):
+        vals = {}
+        for n in NAMES:
+            lo, hi = bounds[n]
+            if n in free:
+                i = free.index(n)
+                vals[n] = _from_unit(float(np.clip(y[i], 0, 1)), lo, hi)
+            else:
+                vals[n] = lo
+        return Gains(**vals)
+
+    def evaluate(g: Gains):
+        key = tuple(round(v, 12) for v in g.as_tuple())
+        if key in cache:
+            return cache[key]
+        if evals[0] >= budget:
+            return math.inf
+        evals[0] += 1
+        r = fam.certify(g, disturbance, minimise=minimise)
+        if r.certified:
+            c = r.certificate
+            obj = c.S_norm if minimise == "S" else c.Z_norm
+            cache[key] = obj
+            found.append(Candidate(g, c.S_norm, c.Z_norm, obj, r))
+        else:
+            cache[key] = math.inf
+        return cache[key]
+
+    found: list = []
+    # coarse grid (warm start)
+    axes = [np.linspace(0, 1, grid_points) for _ in free]
+    for y in itertools.product(*axes):
+        if evals[0] >= budget:
+            break
+        evaluate(to_gains(np.array(y)))
+    if free and evals[0] < budget and found:
+        from scipy.optimize import minimize
+        best = min(found, key=lambda c: c.objective)
+        y0 = np.array([_to_unit(getattr(best.gains, n), *bounds[n]) for n in free])
+        minimize(lambda y: evaluate(to_gains(y)), y0, method="Nelder-Mead",
+                 options={"maxfev": max(0, budget - evals[0]), "xatol": 1e-3, "fatol": 1e-9,
+                          "initial_simplex": _simplex(y0)})
+    found.sort(key=lambda c: c.objective)
+    uniq, seen = [], set()
+    for c in found:
+        key = c.gains.as_tuple()
+        if key not in seen:
+            seen.add(key)
+            uniq.append(c)
+    best = uniq[:n_best]
+    dt = time.perf_counter() - t0
+    if not best:
+        return SearchResult(False, f"no gain set in the bounds was certified within {evals[0]} "
+                            f"evaluations (budget {budget})", [], evals[0], dt, target_S)
+    if target_S is not None and best[0].S_norm > target_S:
+        return SearchResult(False, f"best certified ||S|| bound {best[0].S_norm:.3g} does not reach "
+                            f"the target {target_S:.3g} within the budget ({evals[0]} evaluations)",
+                            best, evals[0], dt, target_S)
+    return SearchResult(True, f"certified gains found; best ||S|| <= {best[0].S_norm:.3g}, "
+                        f"||Z|| <= {best[0].Z_norm:.3g}", best, evals[0], dt, target_S)
+
+
+def _from_unit(y, lo, hi):
+    if lo > 0:
+        return float(math.exp(math.log(lo) + y * (math.log(hi) - math.log(lo))))
+    return float(lo + y * (hi - lo))
+
+
+def _to_unit(v, lo, hi):
+    if hi == lo:
+        return 0.0
+    if lo > 0:
+        return (math.log(v) - math.log(lo)) / (math.log(hi) - math.log(lo))
+    return (v - lo) / (hi - lo)
+
+
+def _simplex(y0):
+    n = len(y0)
+    pts = [y0]
+    for i in range(n):
+        y = y0.copy()
+        y[i] = y[i] - 0.25 if y[i] > 0.5 else y[i] + 0.25
+        pts.append(y)
+    return np.array(pts)
