@@ -38,8 +38,12 @@ def _key_numbers(name: str, r) -> str:
     e = r.evidence
     if name == "ellipsoid" and "bounds" in e:
         b = e["bounds"]
-        return (f"||S|| <= {_fmt(b.get('S_norm'))} ({b.get('S_bound_kind')}), ||Z|| <= {_fmt(b.get('Z_norm'))}, "
-                f"alpha1 {_fmt(e.get('alpha1'))}, alpha2 {_fmt(e.get('alpha2'))}")
+        txt = (f"||S|| <= {_fmt(b.get('S_norm'))} ({b.get('S_bound_kind')}), ||Z|| <= {_fmt(b.get('Z_norm'))}, "
+               f"alpha1 {_fmt(e.get('alpha1'))}, alpha2 {_fmt(e.get('alpha2'))}")
+        if "S_over_floor" in b:
+            txt += (f"; within {b['S_over_floor']:.3g}x / {b['Z_over_floor']:.3g}x of the proven floors "
+                    f"||S|| >= {_fmt(b['S_floor'])}, ||Z|| >= {_fmt(b['Z_floor'])}")
+        return txt
     if name == "finite-time" and e.get("T_bound") is not None:
         return f"T <= {_fmt(e['T_bound'])} s"
     if name == "prop1" and "witness" in e:

@@ -116,10 +116,27 @@ def certify(gains: Gains, disturbance: Disturbance | None = None, *,
         raise BadInputError(f"--require {require} is not among the methods run ({', '.join(names)})")
     opts = dict(options or {})
     results = {n: family(n).certify(gains, disturbance, **opts) for n in names}
+    if "ellipsoid" in results:
+        add_floors(results["ellipsoid"], gains, disturbance)
     report = CertifyReport(gains, disturbance, results, require, options=_jsonable(opts))
     if cross_check:
         report.cross_check = run_cross_check(gains, results)
     return report
+
+
+def add_floors(result: MethodResult, gains: Gains, disturbance: Disturbance) -> None:
+    """Attach the proven floors (no certificate can go below) and certified/floor ratios."""
+    from gainsynth.floors import proven_floor_S, proven_floor_Z
+    b = result.evidence.get("bounds")
+    if not result.certified or not isinstance(b, dict):
+        return
+    fS = proven_floor_S(disturbance.L, *gains.as_tuple())
+    fZ = proven_floor_Z(disturbance.L)
+    b["S_floor"], b["Z_floor"] = fS, fZ
+    if fS > 0 and b.get("S_norm") is not None:
+        b["S_over_floor"] = b["S_norm"] / fS
+    if b.get("Z_norm") is not None:
+        b["Z_over_floor"] = b["Z_norm"] / fZ
 
 
 def run_cross_check(gains: Gains, results: dict[str, MethodResult]):

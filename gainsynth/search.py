@@ -16,7 +16,9 @@ import numpy as np
 
 from gainsynth.errors import BadInputError
 from gainsynth.families.ellipsoid import EllipsoidFamily
+from gainsynth.floors import proven_floor_S
 from gainsynth.gains import Disturbance, Gains
+
 
 NAMES = ("k1", "k2", "k3", "k4")
 
@@ -76,18 +78,6 @@ def _check_bounds(k_bounds: dict, fixed: dict) -> dict:
     return out
 
 
-def physical_floor_S(L: float, k1_max: float, k2_max: float = 0.0) -> float:
-    """Below this no certificate can bound ||S|| (no ||Z|| bound is below L, cascade with Z = L)."""
-    # a constant disturbance xi = L e keeps S = 0, Z = -L e: ||Z|| >= L is reachable, and a sign
-    # flip of xi gives ||Z + xi|| -> 2L; the ultimate bound can then not be below r with
-    # k1 r^(1/2) + k2 r = 2L (see theory-sound.md, 'Physical limits')
-    c = 2 * L
-    if k2_max > 0:
-        sq = (-k1_max + math.sqrt(k1_max ** 2 + 4 * k2_max * c)) / (2 * k2_max)
-        return 0.5 * sq * sq
-    return 0.5 * (c / k1_max) ** 2
-
-
 def search_gains(disturbance: Disturbance, *, k_bounds: dict, target_S: float | None = None,
                  minimise: str = "S", fixed: dict | None = None, n_best: int = 3,
                  budget: int = 40, grid_points: int = 3) -> SearchResult:
@@ -107,11 +97,14 @@ def search_gains(disturbance: Disturbance, *, k_bounds: dict, target_S: float | 
     if target_S is not None:
         if not (target_S > 0):
             raise BadInputError("target_S must be > 0")
-        floor = physical_floor_S(disturbance.L, bounds["k1"][1], bounds["k2"][1])
+        corner = {n: bounds[n][1] for n in NAMES}
+        floor = proven_floor_S(disturbance.L, **corner)
         if target_S < floor:
-            return SearchResult(False, f"target ||S|| <= {target_S:.3g} is below the physical floor "
-                                f"~{floor:.3g} for k1 <= {bounds['k1'][1]:g} (a sign-flipping "
-                                f"disturbance of norm L drives ||S|| to about (2L/k1)^2): unreachable.",
+            return SearchResult(False, f"target ||S|| <= {target_S:.3g} is unreachable: with gains "
+                                f"at most ({', '.join(f'{corner[n]:g}' for n in NAMES)}) an admissible "
+                                f"disturbance (||xi|| = L, one sign flip) provably drives ||S|| to "
+                                f"{floor:.3g} from inside every attracting set, so no certificate "
+                                f"can bound it below that.",
                                 [], 0, time.perf_counter() - t0, target_S)
     fam = EllipsoidFamily()
     free = [n for n in NAMES if bounds[n][0] < bounds[n][1]]

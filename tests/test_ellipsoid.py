@@ -80,7 +80,7 @@ def test_paper_case_certified_and_exact(paper):
     cert = paper.certificate
     assert isinstance(cert, EllipsoidCertificate)
     d = cert.bounds_for_crosscheck()
-    assert set(d) == {"L", "S_norm", "Z_norm", "P", "gamma", "beta"}
+    assert set(d) >= {"L", "S_norm", "Z_norm", "P", "gamma", "beta"}  # + S_ultimate (cascade)
     # physical limits: no Z bound below L; S bound at least (L/k1)^2-ish
     assert cert.Z_norm >= PAPER_L
     assert cert.Z_norm <= 1.25 * PAPER_L

@@ -204,8 +204,15 @@ class EllipsoidCertificate:
         return float(sum(self.P[i, j] * zeta[i] @ zeta[j] for i in range(3) for j in range(3)))
 
     def bounds_for_crosscheck(self) -> dict:
-        return {"L": self.L, "S_norm": self.S_norm, "Z_norm": self.Z_norm,
-                "P": self.P.tolist(), "gamma": self.alpha2, "beta": self.alpha2}
+        # S_norm is the better of the bound over the whole ellipsoid (direct) and the cascade
+        # bound, which is ultimate (valid once ||S|| is below it): the simulator checks each
+        # with its own meaning.
+        out = {"L": self.L, "S_norm": self.S_direct, "Z_norm": self.Z_norm,
+               "P": self.P.tolist(), "gamma": self.alpha2 if self.alpha2 > 0 else None,
+               "beta": self.alpha2 if self.alpha2 > 0 else None}
+        if self.S_cascade is not None and self.S_cascade < self.S_direct:
+            out["S_ultimate"] = self.S_cascade
+        return out
 
     def entry_time(self, S0, Z0, level: float = 1.01) -> float:
         """Time after which V <= level (> 1) from (S0, Z0): see lemma1.ellipsoid_entry_time."""

@@ -1,0 +1,73 @@
+"""`gainsynth search`: certified gains that are best for a target."""
+from __future__ import annotations
+
+import json
+from typing import Optional
+
+import typer
+
+from gainsynth.errors import BadInputError
+
+DEFAULTS = {"k1": "1:50", "k2": "1", "k3": "0.1:10", "k4": "0.001"}
+
+
+def _parse(name: str, spec: str | None, lo: float | None, hi: float | None):
+    spec = DEFAULTS[name] if spec is None else spec
+    try:
+        parts = [float(x) for x in str(spec).split(":")]
+    except ValueError:
+        raise BadInputError(f"--{name} must be a number or MIN:MAX, got {spec!r}") from None
+    if len(parts) == 1:
+        a = b = parts[0]
+    elif len(parts) == 2:
+        a, b = parts
+    else:
+        raise BadInputError(f"--{name} must be a number or MIN:MAX, got {spec!r}")
+    a = a if lo is None else lo
+    b = b if hi is None else hi
+    return a, b
+
+
+def search(
+    k1: Optional[str] = typer.Option(None, "--k1", help="k1 value or MIN:MAX (default 1:50)."),
+    k2: Optional[str] = typer.Option(None, "--k2", help="k2 value or MIN:MAX (default 1)."),
+    k3: Optional[str] = typer.Option(None, "--k3", help="k3 value or MIN:MAX (default 0.1:10)."),
+    k4: Optional[str] = typer.Option(None, "--k4", help="k4 value or MIN:MAX (default 0.001)."),
+    k1_min: Optional[float] = typer.Option(None, "--k1-min"), k1_max: Optional[float] = typer.Option(None, "--k1-max"),
+    k2_min: Optional[float] = typer.Option(None, "--k2-min"), k2_max: Optional[float] = typer.Option(None, "--k2-max"),
+    k3_min: Optional[float] = typer.Option(None, "--k3-min"), k3_max: Optional[float] = typer.Option(None, "--k3-max"),
+    k4_min: Optional[float] = typer.Option(None, "--k4-min"), k4_max: Optional[float] = typer.Option(None, "--k4-max"),
+    L: Optional[float] = typer.Option(None, "--L", help="||xi|| <= L (default: paper's 0.35*sqrt(3))."),
+    L_dot: Optional[float] = typer.Option(None, "--L-dot", help="||xi'|| <= L_dot (reported with the finite-time method)."),
+    target_S: Optional[float] = typer.Option(None, "--target-S", help="Required certified bound on ||S||."),
+    minimise: str = typer.Option("S", "--minimise", help="S or Z."),
+    best: int = typer.Option(3, "--best", help="How many gain sets to report."),
+    budget: int = typer.Option(40, "--budget", help="Maximum number of certify calls."),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """Find certified gains (ellipsoid) that are best for a target; each one verified exactly."""
+    from gainsynth.gains import Disturbance
+    from gainsynth.search import search_gains
+
+    dist = Disturbance.with_defaults(L, L_dot)
+    if minimise.upper() not in ("S", "Z"):
+        raise BadInputError(f"--minimise must be S or Z, got {minimise!r}")
+    ranges = {"k1": _parse("k1", k1, k1_min, k1_max), "k2": _parse("k2", k2, k2_min, k2_max),
+              "k3": _parse("k3", k3, k3_min, k3_max), "k4": _parse("k4", k4, k4_min, k4_max)}
+    fixed = {n: a for n, (a, b) in ranges.items() if a == b}
+    k_bounds = {n: r for n, r in ranges.items() if n not in fixed}
+    res = search_gains(dist, k_bounds=k_bounds, fixed=fixed, target_S=target_S,
+                       minimise=minimise.upper(), n_best=best, budget=budget)
+    if as_json:
+        typer.echo(json.dumps({"disturbance": dist.to_json(), **res.to_json()}, default=str))
+    else:
+        typer.echo(f"search over {', '.join(f'{n} in [{a:g}, {b:g}]' for n, (a, b) in k_bounds.items())}"
+                   + (f"; fixed {', '.join(f'{n}={v:g}' for n, v in fixed.items())}" if fixed else "")
+                   + f"; L = {dist.L:.4g}" + (" (paper's default)" if "L" in dist.defaulted else ""))
+        typer.echo(("found: " if res.found else "not found: ") + res.reason)
+        for i, c in enumerate(res.best, 1):
+            g = c.gains
+            typer.echo(f"  {i}. k = ({g.k1:.4g}, {g.k2:.4g}, {g.k3:.4g}, {g.k4:.4g}): "
+                       f"||S|| <= {c.S_norm:.4g}, ||Z|| <= {c.Z_norm:.4g}  [certified, exact check]")
+        typer.echo(f"({res.evaluations} certify calls, {res.seconds:.1f} s)")
+    raise typer.Exit(0 if res.found else 1)
