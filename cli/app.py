@@ -55,6 +55,8 @@ def certify(
     L: Optional[float] = typer.Option(None, "--L", help="Disturbance bound ||xi|| <= L (default: paper's 0.35*sqrt(3))."),
     L_dot: Optional[float] = typer.Option(None, "--L-dot", help="Bound ||xi'|| <= L_dot (default: paper's 0.35*3.5*sqrt(3))."),
     minimise: str = typer.Option("S", "--minimise", help="Ellipsoid objective: S or Z."),
+    x0: Optional[tuple[float, float, float, float, float, float]] = typer.Option(
+        None, "--x0", help="Initial state S1 S2 S3 Z1 Z2 Z3: entry time into the ellipsoid, finite-time T bound."),
     solver: Optional[str] = typer.Option(None, "--prop1-solver", help="Also pose Prop. 1 to CLARABEL or SCS and show why its answer is rejected."),
     no_sim: bool = typer.Option(False, "--no-sim", help="Skip the quick adversarial cross-check."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
@@ -72,6 +74,10 @@ def certify(
     if require is None and len(names) == 1:
         require = names[0]
     options = {"gamma": gamma, "beta": beta, "minimise": minimise.upper()}
+    if x0 is not None:
+        if not all(math.isfinite(v) for v in x0):
+            fail(f"--x0 must be finite, got {list(x0)}")
+        options["x0"] = tuple(float(v) for v in x0)
     if solver:
         options["solver"] = solver.upper()
     if save is not None:

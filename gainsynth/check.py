@@ -44,7 +44,7 @@ LIMITS = {
 GAINSET_FIELDS = ("name", "k", "L", "L_dot", "require", "methods", "min_margin", "options",
                   "description", *LIMITS)
 TOP_LEVEL_FIELDS = ("gainset", "min_margin")
-OPTION_FIELDS = {"gamma": "positive", "beta": "positive", "minimise": "S|Z"}
+OPTION_FIELDS = {"gamma": "positive", "beta": "positive", "minimise": "S|Z", "x0": "6 numbers"}
 #: The built-in families; a limit is read from its LIMITS method unless the gain set requires a plug-in.
 BUILTIN_METHODS = ("prop1", "ellipsoid", "finite-time")
 
@@ -289,6 +289,14 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
                     clean_opts[key] = positive(key, _number(value))
                 except BadInputError as exc:
                     raise bad("options", str(exc)) from None
+            elif key == "x0":
+                try:
+                    vals = [float(_number(v)) for v in value] if isinstance(value, list) else []
+                except (BadInputError, TypeError, ValueError):
+                    vals = []
+                if len(vals) != 6 or not all(math.isfinite(v) for v in vals):
+                    raise bad("options", f"x0 must be 6 finite numbers [S1, S2, S3, Z1, Z2, Z3], got {value!r}")
+                clean_opts[key] = tuple(vals)
             else:
                 if not isinstance(value, str) or value.upper() not in ("S", "Z"):
                     raise bad("options", f"minimise must be \"S\" or \"Z\", got {value!r}")
