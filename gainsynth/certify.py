@@ -54,6 +54,16 @@ def resolve_methods(methods: Sequence[str] | str) -> tuple[str, ...]:
     return tuple(out)
 
 
+def resolve_require(names: Sequence[str], require: str | None) -> str:
+    """The method deciding pass/fail: ``require``, else ellipsoid if run, else the first."""
+    if require is None:
+        return DEFAULT_REQUIRE if DEFAULT_REQUIRE in names else names[0]
+    require = resolve_methods(require)[0]
+    if require not in names:
+        raise BadInputError(f"--require {require} is not among the methods run ({', '.join(names)})")
+    return require
+
+
 def json_key(method: str) -> str:
     return method.replace("-", "_")
 
@@ -109,11 +119,7 @@ def certify(gains: Gains, disturbance: Disturbance | None = None, *,
     """
     disturbance = disturbance or Disturbance.with_defaults()
     names = resolve_methods(methods)
-    if require is None:
-        require = DEFAULT_REQUIRE if DEFAULT_REQUIRE in names else names[0]
-    require = resolve_methods(require)[0]
-    if require not in names:
-        raise BadInputError(f"--require {require} is not among the methods run ({', '.join(names)})")
+    require = resolve_require(names, require)
     opts = dict(options or {})
     results = {n: family(n).certify(gains, disturbance, **opts) for n in names}
     if "ellipsoid" in results:

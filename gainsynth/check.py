@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import re
 import time
-import tomllib
+
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -182,17 +182,10 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
         field and line).
     """
     from gainsynth.certify import resolve_methods
-    from gainsynth.sweep import toml_error_line
+    from gainsynth.sweep import read_toml
 
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise BadInputError(f"cannot read {path}: {exc.strerror or exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise BadInputError(f"{path}: {toml_error_line(exc, text)}") from None
+    data, text = read_toml(path)
 
     top: dict = {}
     for key, value in data.items():

@@ -241,7 +241,7 @@ class GridSpec:
         BadInputError
             Unknown quantity or method, or a malformed range.
         """
-        from gainsynth.certify import DEFAULT_REQUIRE, resolve_methods
+        from gainsynth.certify import resolve_methods, resolve_require
 
         for name in ranges:
             if name not in DIMENSIONS:
@@ -254,11 +254,7 @@ class GridSpec:
             else:
                 axes.append(parse_axis(name, spec))
         names = resolve_methods(methods)
-        if require is None:
-            require = DEFAULT_REQUIRE if DEFAULT_REQUIRE in names else names[0]
-        require = resolve_methods(require)[0]
-        if require not in names:
-            raise BadInputError(f"--require {require} is not among the methods run ({', '.join(names)})")
+        require = resolve_require(names, require)
         return cls(tuple(axes), names, require, _plain(options or {}))
 
     # -- geometry
@@ -366,6 +362,22 @@ def toml_key_line(text: str, key: str, start: int = 1) -> int | None:
     return None
 
 
+def read_toml(path: Path, what: str = "") -> tuple[dict, str]:
+    """Parse a TOML file; one-line BadInputError naming the file (and line) on failure.
+
+    Returns ``(data, text)`` so callers can name lines of fields later.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise BadInputError(f"cannot read {what + ' ' if what else ''}{path}: {exc.strerror or exc}") from None
+    try:
+        return tomllib.loads(text), text
+    except tomllib.TOMLDecodeError as exc:
+        raise BadInputError(f"{path}: {toml_error_line(exc, text)}") from None
+
+
 def toml_error_line(exc: tomllib.TOMLDecodeError, text: str | None = None) -> str:
     """``line N, column M: message`` from a TOMLDecodeError.
 
@@ -398,14 +410,7 @@ def load_grid_file(path: Path) -> dict:
         line), or a malformed range (name and line).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise BadInputError(f"cannot read grid file {path}: {exc.strerror or exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise BadInputError(f"{path}: {toml_error_line(exc, text)}") from None
+    data, text = read_toml(path, "grid file")
     ranges, out = {}, {}
     for key, value in data.items():
         line = toml_key_line(text, key)
