@@ -54,3 +54,29 @@ def test_missing_file_and_unwritable_save(run_cli, tmp_path):
     code, _, err = run_cli("certify", "--k", 30, 1, 0.5, 0.001, "-m", "prop1", "--no-sim",
                            "--save", tmp_path / "no" / "dir" / "c.json")
     assert code == 2 and "does not exist" in err
+
+
+def _tamper_first_P_entry(path, method):
+    from fractions import Fraction
+    doc = json.loads(path.read_text())
+    P = doc["methods"][method]["data"]["P"]
+    P[0][0] = str(Fraction(P[0][0]) / 3)
+    path.write_text(json.dumps(doc))
+
+
+def test_finite_time_certificate_round_trip_and_tamper(run_cli, tmp_path):
+    path = tmp_path / "ft.json"
+    code, _, err = run_cli("certify", "--k", 3, 1, 2, 0.5, "--L", 0.3, "--L-dot", 1, "-m", "finite-time",
+                           "--no-sim", "--save", path)
+    assert code == 0, err
+    code, out, _ = run_cli("verify", path)
+    assert code == 0 and "re-checked exactly" in out
+    _tamper_first_P_entry(path, "finite-time")
+    code, out, _ = run_cli("verify", path)
+    assert code == 1 and "exact LDL^T fails" in out
+
+
+def test_finite_time_infeasibility_is_rechecked(run_cli, tmp_path):
+    path = _save(run_cli, tmp_path, "-m", "finite-time")
+    code, out, _ = run_cli("verify", path)
+    assert code == 0 and "finite-time convergence is impossible" in out

@@ -171,6 +171,51 @@ class FiniteTimeFamily:
         return {"k": gains.as_fractions(), "Ldot2": Ldq * Ldq, "P": P, "tau": tau, "eps": eps,
                 "N1": combine(b, c, 0), "N2": combine(b, c, 1)}
 
+    # ---- certificate files (gainsynth.certfile) ----------------------------------------
+    def certificate_data(self, result: MethodResult, gains: Gains, disturbance: Disturbance) -> dict | None:
+        """Exact data re-checkable without a solver (infeasibility reason or the LMI certificate)."""
+        if result.verdict is Verdict.INFEASIBLE:
+            return {"kind": "finite-time-necessary-condition",
+                    "statement": "k3 < L_dot: S = 0 on [T, oo) would need ||xi_dot|| <= k3 a.e.",
+                    "k3": str(gains.as_fractions()[2]), "L_dot": str(Fraction(disturbance.L_dot))}
+        if result.verdict is Verdict.CERTIFIED and isinstance(result.certificate, dict):
+            ex = result.certificate
+            q = lambda v: str(Fraction(v))  # noqa: E731
+            return {"kind": "finite-time-lmi", "k": [q(v) for v in ex["k"]], "Ldot2": q(ex["Ldot2"]),
+                    "P": [[q(v) for v in r] for r in ex["P"]], "tau": q(ex["tau"]), "eps": q(ex["eps"]),
+                    "N1": [[q(v) for v in r] for r in ex["N1"]], "N2": [[q(v) for v in r] for r in ex["N2"]],
+                    "P_float": [[float(v) for v in r] for r in ex["P"]], "eps_float": float(ex["eps"])}
+        return None
+
+    def verify_data(self, data: dict, gains: Gains, disturbance: Disturbance, claimed=None) -> tuple[bool, str]:
+        """Re-check exactly, with no solver."""
+        try:
+            kind = data["kind"]
+            if kind == "finite-time-necessary-condition":
+                k3, Ld = Fraction(data["k3"]), Fraction(data["L_dot"])
+                if k3 != gains.as_fractions()[2] or disturbance.L_dot is None or Ld != Fraction(disturbance.L_dot):
+                    return False, "the data's k3 / L_dot do not match the file's gains and disturbance"
+                if k3 < Ld:
+                    return True, f"k3 = {k3} < L_dot = {float(Ld):.6g}: finite-time convergence is impossible"
+                return False, f"k3 = {k3} >= L_dot: the necessary condition does not rule it out"
+            if kind == "finite-time-lmi":
+                fr = lambda M: [[Fraction(v) for v in r] for r in M]  # noqa: E731
+                ex = {"k": tuple(Fraction(v) for v in data["k"]), "Ldot2": Fraction(data["Ldot2"]),
+                      "P": fr(data["P"]), "tau": Fraction(data["tau"]), "eps": Fraction(data["eps"]),
+                      "N1": fr(data["N1"]), "N2": fr(data["N2"])}
+        except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
+            return False, f"malformed finite-time data ({exc})"
+        if kind != "finite-time-lmi":
+            return False, f"unknown finite-time data kind {kind!r}"
+        if ex["k"] != gains.as_fractions():
+            return False, "the certificate's gains differ from the file's gains"
+        if disturbance.L_dot is None or ex["Ldot2"] < Fraction(disturbance.L_dot) ** 2:
+            return False, "the certificate covers a smaller L_dot than the file claims"
+        rep = verify_finite_time(ex)
+        if rep["passed"]:
+            return True, "every LMI block re-checked exactly (LDL^T) and in float; multiplier identity exact"
+        return False, "; ".join(rep["failures"][:3]) or "identity or sign conditions failed"
+
     def explain(self, gains: Gains, disturbance: Disturbance) -> str:
         Ld = disturbance.L_dot
         lines = ["Finite-time certificate (Lipschitz disturbance ||xi_dot|| <= L_dot), W = Z + xi.",
