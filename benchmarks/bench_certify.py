@@ -1,11 +1,15 @@
-"""Certify latency: warm cached DPP problem vs a naive baseline, side by side.
+"""Certify latency: compiled Clarabel conic data vs a naive baseline, side by side in one run.
 
-    python benchmarks/bench_certify.py [n]
+    python benchmarks/bench_certify.py [n] [k1 k2 k3 k4]
 
-Baseline: a fresh CVXPY problem per solve, unreduced 9x9 form (blocks Kronecker-expanded
-with I3, no radial reduction of the problem size is exploited: every block (x) I3), same
-alpha/level schedule as the cached solver (one solve per point).
+Warm: median over n calls of ``EllipsoidFamily().certify`` (compiled conic data cached per
+process, one exact re-check at the end).  Naive baseline: a fresh CVXPY problem per solve in
+the unreduced 9x9 form (every block Kronecker-expanded with I3), the same number of solves as the
+warm certify used (measured per solve on 3 fresh problems, then scaled); the naive time excludes
+the exact re-check, so the ratio is conservative.  Prints the machine load (``os.getloadavg``).
 """
+import os
+import statistics
 import sys
 import time
 
@@ -40,30 +44,43 @@ def naive_solve(nz, a1, a2, level):
     return pr.solver_stats.solve_time
 
 
-def main(n=5):
-    g, d = Gains(30, 1, 0.5, 0.001), Disturbance()
+def main(n=15, k=(30, 1, 0.5, 0.001)):
+    g, d = Gains(*k), Disturbance()
     fam = E.EllipsoidFamily()
-    fam.certify(g, d)  # warm-up: compiles the cached problem once
-    t = time.perf_counter(); solver_s = 0.0; nsol = 0
+    t = time.perf_counter()
+    fam.certify(g, d)  # warm-up: compiles the conic data once per process
+    compile_s = time.perf_counter() - t
+    lat, share, nsol, zs = [], [], [], []
     for _ in range(n):
+        t = time.perf_counter()
         r = fam.certify(g, d)
-        solver_s += r.evidence["solver_seconds"]; nsol += r.evidence["n_solves"]
-    warm = (time.perf_counter() - t) / n
+        dt = time.perf_counter() - t
+        lat.append(dt)
+        share.append(r.evidence["solver_seconds"] / dt)
+        nsol.append(r.evidence["n_solves"])
+        zs.append(r.evidence["bounds"]["Z_norm"])
+    warm = statistics.median(lat)
+    per = int(statistics.median(nsol))
     nz = E.Normalisation.of(g, d.L)
-    per = nsol // n
-    t = time.perf_counter(); s_naive = 0.0
-    schedule = [(float(nz.kappa[2]) * 0.8, 0.0, 1.05 ** 2)] * min(per, 3)
-    for a1, a2, lv in schedule:
-        s_naive += naive_solve(nz, a1, a2, lv) or 0.0
-    naive_per_solve = (time.perf_counter() - t) / len(schedule)
+    t = time.perf_counter()
+    m = 3
+    for _ in range(m):
+        naive_solve(nz, float(nz.kappa[2]) * 0.8, 0.0, 1.05 ** 2)
+    naive_per_solve = (time.perf_counter() - t) / m
     naive = naive_per_solve * per
-    print("command: python benchmarks/bench_certify.py", n)
-    print(f"warm certify (cached DPP, reduced 6x6/2x2 blocks): {warm * 1e3:.1f} ms per gain set, "
-          f"{per} solves, Clarabel share {solver_s / n / warm:.0%}")
-    print(f"naive (fresh problem per solve, 9x9/18x18 Kronecker form): {naive * 1e3:.1f} ms per gain set "
-          f"(estimated from {len(schedule)} solves x {per})")
+    print("command: python benchmarks/bench_certify.py", n, *k)
+    print(f"load average (1, 5, 15 min): {os.getloadavg()}")
+    print(f"first call (compiles conic data): {compile_s * 1e3:.0f} ms")
+    print(f"warm certify (compiled Clarabel data): median {warm * 1e3:.1f} ms over {n} "
+          f"(min {min(lat) * 1e3:.1f}, max {max(lat) * 1e3:.1f}), {per} solves, "
+          f"Clarabel share {statistics.median(share):.0%}, Z bound {min(zs):.4f}..{max(zs):.4f}, "
+          f"form {r.evidence['form']}")
+    print(f"naive (fresh CVXPY problem per solve, 9x9/18x18 Kronecker form): {naive * 1e3:.1f} ms per gain "
+          f"set ({naive_per_solve * 1e3:.1f} ms/solve measured on {m} solves x {per})")
     print(f"speed-up: {naive / warm:.1f}x")
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 5)
+    n = int(sys.argv[1]) if len(sys.argv) > 1 else 15
+    k = tuple(float(x) for x in sys.argv[2:6]) if len(sys.argv) > 5 else (30, 1, 0.5, 0.001)
+    main(n, k)

@@ -103,12 +103,14 @@ def test_tampered_certificate_fails(paper):
     assert not rep["passed"] and not rep["identity"]
 
 
-def test_not_certifiable_classical_sta():
-    # k2 = k4 = 0: the r^2 entry of the unweighted block is alpha2 p22 >= 0 (no multiplier
-    # reaches it) -> a strict LMI with P > 0 is impossible (theory-sound.md)
-    r = EllipsoidFamily().certify(Gains(30, 0, 0.5, 0), Disturbance())
-    assert not r.certified
-    assert "k2 = k4 = 0" in r.reason
+def test_k2_positive_k4_zero_is_never_falsely_certified():
+    # known gap (theory-sound.md §2b): no structure of this family is strictly feasible to first
+    # order; whatever the verdict, a certificate must carry the exact re-check
+    r = EllipsoidFamily().certify(Gains(30, 1, 0.5, 0), Disturbance())
+    if r.certified:
+        assert r.evidence["verification"]["exact"] is True
+    else:
+        assert "k4 = 0" in r.reason
 
 
 def test_simulation_stays_inside(paper):

@@ -11,14 +11,15 @@ Pipeline of :meth:`EllipsoidFamily.certify`:
 
 1. normalise the loop (S in units (L/k1)^2, Z in units L, time in L/k1^2),
    which leaves three gain parameters kappa2, kappa3, kappa4;
-2. solve a cached, DPP-parametrised CVXPY problem (compiled once per process)
-   that maximises the uniform LMI margin for given (alpha1, alpha2) and a given
-   level on (P^-1)_33 (the squared Z bound); a short alpha scan picks alpha,
-   a bisection on the level shrinks the ellipsoid;
-3. round the solution to rationals, map it *exactly* to physical units and
-   re-check every block in float (eigenvalues) and exactly (LDL^T over Q),
-   plus the multiplier identity (exact) and P > 0.  Only a point that passes
-   every check is reported ``certified``.
+2. pick the structure(s) for the gain pattern (``forms_for``: 3-state, energy with
+   alpha2 = 0 and p22 = kappa4 p33, or the 2-state Moreno-Osorio form for k2 = k4 = 0);
+3. solve the SDP through compiled Clarabel conic data (``ellipsoid_conic``, built once per
+   process and form): regula falsi on the level of (P^-1)_33 for the max-margin problem, a
+   short search on alpha1, warm-started from this process's last success;
+4. round the best float candidate to rationals, project it exactly onto the form's identities,
+   map it *exactly* to physical units and re-check every block in float (eigenvalues) and
+   exactly (LDL^T over Q), plus the multiplier identity, the declared zero rows (exact) and
+   P > 0.  Only a point that passes every check is reported ``certified``.
 """
 from __future__ import annotations
 
@@ -32,6 +33,7 @@ import numpy as np
 
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import MethodResult, Verdict
+from gainsynth.families.ellipsoid_conic import ConicEllipsoidSDP, Form, form_for
 from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
                                               multiplier_basis, multiplier_residual, to_array)
 from gainsynth.gains import Disturbance, Gains
@@ -50,9 +52,18 @@ FLOAT_REL_MARGIN = 1e-10
 EXACT_MARGIN = Fraction(1, 10**11)
 #: Denominator cap when rounding the solver's values.
 MAX_DEN = 10**12
-#: alpha1 / kappa3 ratios of the scan and alpha2 / (kappa2 kappa3) ratios.
-ALPHA1_RATIOS = (0.5, 0.8, 1.2, 2.0)
-ALPHA2_RATIOS = (0.0, 0.05, 0.2)
+#: Search: alpha1 = r kappa3 with r starting here (the optimum is ~0.7-1.0 over the grid we
+#: measured, see theory-sound.md §3), multiplicative steps, at most this many moves.
+R1_DEFAULT = 0.8
+ALPHA_STEP = 1.3
+ALPHA_MOVES = 2
+#: alpha2 = A2_RATIO kappa2 kappa3 in the 3-state form (the bound is insensitive to it).
+A2_RATIO = 0.05
+#: Target margin of the level search (>= ACCEPT_MARGIN) and its relative tolerance.
+LAM_TARGET = 1.5e-9
+LEVEL_RTOL = 1e-3
+#: Float candidates that get the exact re-check, best first, before giving up.
+MAX_EXACT_TRIES = 3
 
 
 # ============================================================================ normalisation
@@ -93,78 +104,31 @@ def _d2_class(kappa2: float) -> Fraction:
     return Fraction(100)
 
 
-# ============================================================================ the cached SDP
-class _EllipsoidSDP:
-    """maximise lam  s.t. every block <= -lam I, Pt >= lam I, (Pt^-1)_ii <= level.
-
-    Parameters: kappa2..4, alpha1, alpha2, level.  Compiled once (DPP)."""
-
-    def __init__(self, which: int, d2: Fraction):
-        import cvxpy as cp
-        self.cp = cp
-        basis = multiplier_basis(X_EXPS_ELLIPSOID)
-        self.basis = basis
-        dz = (float(S0), float(S0 * S0 * d2), 1.0)
-        self.dz = dz
-        Pt = cp.Variable((3, 3), symmetric=True, name="Pt")
-        c = cp.Variable(len(basis), name="c")
-        tau = cp.Variable(4, name="tau")
-        lam = cp.Variable(name="lam")
-        k2, k3, k4 = (cp.Parameter(nonneg=True, name=n) for n in ("kappa2", "kappa3", "kappa4"))
-        a1, a2 = cp.Parameter(nonneg=True, name="alpha1"), cp.Parameter(nonneg=True, name="alpha2")
-        level = cp.Parameter(pos=True, name="level")
-        P = [[Pt[i, j] * (1.0 / (dz[i] * dz[j])) for j in range(3)] for i in range(3)]
-        cl = [c[i] for i in range(len(basis))]
-        N1, N2 = combine(basis, cl, 0), combine(basis, cl, 1)
-        s0 = float(S0)
-        D = (1.0, s0, dz[1], 1.0, 1.0, s0)
-        blocks = ellipsoid_blocks((1.0, k2, k3, k4), 1.0, a1, a2, P, [tau[i] for i in range(4)],
-                                  N1, N2, scale=D)
-        cons = []
-        for _, (M, _s) in blocks.items():
-            E = _cvx(cp, M)
-            n = len(M)
-            cons.append(-(E + E.T) / 2 - lam * np.eye(n) >> 0)
-        e = np.zeros((3, 1))
-        e[which] = 1.0
-        cons += [Pt >> lam * np.eye(3), tau >= 0, cp.abs(c) <= 1e4, cp.trace(Pt) <= 1e4, lam <= 1,
-                 cp.bmat([[cp.reshape(level, (1, 1), order="C"), e.T], [e, Pt]]) >> 0]
-        self.problem = cp.Problem(cp.Maximize(lam), cons)
-        assert self.problem.is_dcp(dpp=True)
-        self.vars = dict(Pt=Pt, c=c, tau=tau, lam=lam)
-        self.params = dict(kappa2=k2, kappa3=k3, kappa4=k4, alpha1=a1, alpha2=a2, level=level)
-        self.n_solves = 0
-        self.solver_seconds = 0.0
-
-    def run(self, kappa, alpha1, alpha2, level, solver="CLARABEL"):
-        from gainsynth.solve import SolveStatus, solve
-        p = self.params
-        p["kappa2"].value, p["kappa3"].value, p["kappa4"].value = (float(x) for x in kappa[1:])
-        p["alpha1"].value, p["alpha2"].value, p["level"].value = float(alpha1), float(alpha2), float(level)
-        out = solve(self.problem, solver, tol_gap_abs=1e-9, tol_gap_rel=1e-9, tol_feas=1e-9)
-        self.n_solves += 1
-        self.solver_seconds += out.solver_seconds or 0.0
-        lam = None
-        vals = None
-        if out.status is SolveStatus.SOLVED and self.vars["lam"].value is not None:
-            lam = float(self.vars["lam"].value)
-            vals = {k: np.array(v.value, dtype=float) for k, v in self.vars.items()}
-        return out, lam, vals
-
-
-def _cvx(cp, M):
-    return cp.bmat([[cp.reshape(e if isinstance(e, cp.Expression) else cp.Constant(float(e)),
-                                (1, 1), order="C") for e in row] for row in M])
-
-
+# ============================================================================ the compiled SDP
 _CACHE: dict = {}
+#: per-process memory of the last successful search of each form: (alpha1/kappa3, level)
+_LAST: dict = {}
 
 
-def _sdp(which: int, d2: Fraction) -> _EllipsoidSDP:
-    key = (which, d2)
+def _sdp(form: Form, d2: Fraction, which: int = 2) -> ConicEllipsoidSDP:
+    """Compiled conic data (once per process and (form, d2, which))."""
+    key = (form.key, d2, which)
     if key not in _CACHE:
-        _CACHE[key] = _EllipsoidSDP(which, d2)
+        dz = (S0, S0 * S0 * d2, Fraction(1))
+        _CACHE[key] = ConicEllipsoidSDP(dz, form, which)
     return _CACHE[key]
+
+
+def forms_for(kappa) -> list:
+    """Structures tried for these gains, best first (theory-sound.md §2b)."""
+    k2z, k4z = kappa[1] == 0, kappa[3] == 0
+    if k2z and k4z:
+        return [form_for("2-state", True, True)]
+    if k4z:
+        return [form_for("3-state", False, True)]
+    if k2z:
+        return [form_for("energy", True, False)]
+    return [form_for("energy", False, False), form_for("3-state", False, False)]
 
 
 # ============================================================================ certificate
@@ -179,6 +143,7 @@ class EllipsoidCertificate:
     Z_norm: float
     L: float
     S_bound_kind: str = "cascade"
+    form: str = "3-state"
     S_direct: float = math.inf
     S_cascade: float = math.inf
     tau: tuple = ()
@@ -187,13 +152,20 @@ class EllipsoidCertificate:
     gains: tuple = ()
     exact: dict = field(default_factory=dict, repr=False)
 
+    def _P_reduced(self) -> np.ndarray:
+        """P on the coordinates the form uses ((s, a) for the 2-state form)."""
+        if self.form == "2-state":
+            return self.P[np.ix_((0, 2), (0, 2))]
+        return self.P
+
     @property
     def lam_min(self) -> float:
-        return float(np.linalg.eigvalsh(self.P).min())
+        """lam_min of the (reduced) P: V >= lam_min ||zeta||^2 >= lam_min ||S||."""
+        return float(np.linalg.eigvalsh(self._P_reduced()).min())
 
     @property
     def lam_max(self) -> float:
-        return float(np.linalg.eigvalsh(self.P).max())
+        return float(np.linalg.eigvalsh(self._P_reduced()).max())
 
     def V(self, S, Z) -> float:
         """V(S, Z) = zeta^T (P (x) I) zeta."""
@@ -207,6 +179,12 @@ class EllipsoidCertificate:
         # S_norm is the better of the bound over the whole ellipsoid (direct) and the cascade
         # bound, which is ultimate (valid once ||S|| is below it): the simulator checks each
         # with its own meaning.
+        # The 2-state form's P has a zero s^2 row/column: V is positive definite as a function of
+        # (S, Z) but the simulator's CertifiedBounds requires a positive definite 3x3 P, so the
+        # 2-state certificate hands over its bounds without P (steady-window checks only).
+        if self.form == "2-state":
+            return {"L": self.L, "S_norm": min(self.S_direct, self.S_cascade), "Z_norm": self.Z_norm,
+                    "P": None, "gamma": None, "beta": None}
         out = {"L": self.L, "S_norm": self.S_direct, "Z_norm": self.Z_norm,
                "P": self.P.tolist(), "gamma": self.alpha2 if self.alpha2 > 0 else None,
                "beta": self.alpha2 if self.alpha2 > 0 else None}
@@ -219,10 +197,117 @@ class EllipsoidCertificate:
         return ellipsoid_entry_time(self.V(S0, Z0), self.alpha1, self.alpha2, self.lam_min, level)
 
     def lemma1(self) -> dict:
-        return {"gamma": self.alpha2, "beta": self.alpha2, "alpha1": self.lam_min,
-                "alpha2": self.lam_max,
-                "note": "V' + gamma V <= beta holds outside {V <= 1}; envelope (59) "
-                        "V(t) <= 1 + e^(-gamma t)(V(0) - 1) for V(0) >= 1, V <= 1 inside."}
+        """Lemma 1 data.  With alpha2 > 0: V' + gamma V <= beta outside {V <= 1}, gamma = beta =
+        alpha2.  With alpha2 = 0 (energy / 2-state forms) gamma = beta = 0: the exponential
+        estimate (57)/(59) is not available; the r^(-1/2) weight gives a finite entry time."""
+        base = {"gamma": self.alpha2, "beta": self.alpha2, "alpha1": self.lam_min,
+                "alpha2": self.lam_max, "available": self.alpha2 > 0}
+        if self.alpha2 > 0:
+            base["note"] = ("V' + gamma V <= beta holds outside {V <= 1}; envelope (59) "
+                            "V(t) <= 1 + e^(-gamma t)(V(0) - 1) for V(0) >= 1, V <= 1 inside.")
+        else:
+            c = self.alpha1 * math.sqrt(self.lam_min)
+            base["note"] = ("alpha2 = 0: gamma = beta = 0, Lemma 1's exponential estimate is not "
+                            "available. Outside {V <= 1}: V' <= -alpha1 (lam_min/V)^(1/2) (V - 1), so V "
+                            "falls from V0 to mu > 1 within T = (2/c)[(w0 - wm) + (1/2) ln((w0 - 1)(wm + 1)"
+                            "/((w0 + 1)(wm - 1)))], w = sqrt(V), c = alpha1 sqrt(lam_min).")
+            base["entry_rate_c"] = c
+        return base
+
+    def entry_time_closed_form(self, V0: float, level: float = 1.01) -> float:
+        """alpha2 = 0 closed form of the entry time (equals ellipsoid_entry_time)."""
+        if V0 <= level:
+            return 0.0
+        c = self.alpha1 * math.sqrt(self.lam_min)
+        w0, wm = math.sqrt(V0), math.sqrt(level)
+        return (2 / c) * ((w0 - wm) + 0.5 * math.log((w0 - 1) * (wm + 1) / ((w0 + 1) * (wm - 1))))
+
+
+def project_structure(nz, form, Pt, c, tau, a1q, a2q):
+    """Make the rounded normalised solution satisfy the form's identities *exactly*.
+
+    P pattern: p23 = 0, p22 = kappa4 p33 (normalised), and p12 = p22 = 0 (2-state); tau2 =
+    tau4 = 0 in the 2-state form (its unweighted part is zero).  Then the multiplier
+    coefficients c are corrected by the exact least-norm solution of the linear equations
+    "every entry of a declared zero row vanishes" (entries are affine in c; solved in
+    Fraction arithmetic).  Returns (Pt, c, tau) or (None, None, None) when inconsistent.
+    The result is re-checked from scratch by verify_exact_data."""
+    dz = nz.dz()
+    kap = nz.kappa
+    Pt = [row[:] for row in Pt]
+    tau = list(tau)
+    Pt[1][2] = Pt[2][1] = Fraction(0)
+    Pt[1][1] = kap[3] * (dz[1] / dz[2]) ** 2 * Pt[2][2]
+    if form.name == "2-state":
+        Pt[0][1] = Pt[1][0] = Fraction(0)
+        Pt[1][1] = Fraction(0)
+        tau[1] = tau[3] = Fraction(0)
+    basis = multiplier_basis(X_EXPS_ELLIPSOID)
+    D = (Fraction(1), dz[0], dz[1], Fraction(1), Fraction(1), dz[0])
+    P = [[Pt[i][j] / (dz[i] * dz[j]) for j in range(3)] for i in range(3)]
+
+    def residual(cv):
+        N1, N2 = combine(basis, list(cv), 0), combine(basis, list(cv), 1)
+        bl = ellipsoid_blocks(kap, Fraction(1), a1q, a2q, P, tau, N1, N2, scale=D)
+        return [bl[n][0][i][j] for n, rows in form.zero for i in rows for j in range(len(bl[n][0]))]
+
+    entries = [(n, i, j) for n, rows in form.zero for i in rows
+               for j in range(6 if n in ("weighted", "unweighted") else 2)]
+    A = []
+    for (n, i, j) in entries:
+        if n == "weighted":
+            A.append([D[i] * D[j] * basis[k][0][i, j] for k in range(len(basis))])
+        elif n == "unweighted":
+            A.append([D[i] * D[j] * basis[k][1][i, j] for k in range(len(basis))])
+        else:
+            A.append([Fraction(0)] * len(basis))
+    r = residual(c)
+    delta = _least_norm(A, [-v for v in r])
+    if delta is None:
+        return None, None, None
+    c2 = [ci + di for ci, di in zip(c, delta)]
+    if any(v != 0 for v in residual(c2)):
+        return None, None, None
+    return Pt, c2, tau
+
+
+def _least_norm(A, b):
+    """Exact least-norm solution of A x = b (Fractions), or None if inconsistent."""
+    m = len(A)
+    n = len(A[0]) if m else 0
+    rows = [list(A[i]) + [b[i]] for i in range(m)]
+    # independent rows by exact elimination (keeping the original rows)
+    red, keep = [], []
+    for i, row in enumerate(rows):
+        v = row[:]
+        for (pc, pr) in red:
+            if v[pc] != 0:
+                f = v[pc] / pr[pc]
+                v = [x - f * y for x, y in zip(v, pr)]
+        piv = next((c for c in range(n) if v[c] != 0), None)
+        if piv is None:
+            if v[n] != 0:
+                return None
+            continue
+        red.append((piv, v))
+        keep.append(i)
+    if not keep:
+        return [Fraction(0)] * n
+    As = [A[i] for i in keep]
+    bs = [b[i] for i in keep]
+    k = len(As)
+    G = [[sum(As[p][t] * As[q][t] for t in range(n)) for q in range(k)] + [bs[p]] for p in range(k)]
+    for c in range(k):                       # Gauss-Jordan on the (PD) Gram matrix
+        p = next(i for i in range(c, k) if G[i][c] != 0)
+        G[c], G[p] = G[p], G[c]
+        pv = G[c][c]
+        G[c] = [x / pv for x in G[c]]
+        for i in range(k):
+            if i != c and G[i][c] != 0:
+                f = G[i][c]
+                G[i] = [x - f * y for x, y in zip(G[i], G[c])]
+    y = [G[i][k] for i in range(k)]
+    return [sum(As[p][t] * y[p] for p in range(k)) for t in range(n)]
 
 
 def physical_from_normalised(nz: Normalisation, Pt, c, tau, a1, a2) -> dict:
@@ -262,9 +347,35 @@ def build_check_blocks(k, L2, alpha1, alpha2, P, tau, N1, N2, x_scale, fw, fu, P
     return out
 
 
+def _reduce(blocks: dict, zero: dict) -> tuple:
+    """Split off the rows a form declares identically zero: (reduced blocks, zero-row entries).
+
+    A symmetric M with rows R exactly zero is <= 0 iff its principal submatrix on the other rows
+    is; the caller proves the zero rows exactly and checks the rest with a margin."""
+    out, zeros = {}, {}
+    for name, (M, sense) in blocks.items():
+        R = tuple(zero.get(name, ()))
+        if not R:
+            out[name] = (M, sense)
+            continue
+        n = M.shape[0]
+        keep = [i for i in range(n) if i not in R]
+        zeros[name] = [M[i, j] for i in R for j in range(n)] + [M[j, i] for i in R for j in range(n)]
+        if keep:
+            out[name] = (M[np.ix_(keep, keep)], sense)
+    return out, zeros
+
+
 def verify_exact_data(ex: dict) -> dict:
-    """Float + exact re-check of exact (Fraction) certificate data.  Returns a report dict."""
+    """Float + exact re-check of exact (Fraction) certificate data.  Returns a report dict.
+
+    ``ex["zero_rows"]`` (block -> row indices, optional) lists rows the certificate's form makes
+    identically zero: they are proved to be exactly zero, and the margin checks run on the rest.
+    """
     k = ex["k"]
+    zero = {n: tuple(v) for n, v in (ex.get("zero_rows") or {}).items()}
+    if ex.get("P_zero_rows"):
+        zero["P"] = tuple(ex["P_zero_rows"])
     args = (k, ex["L"] ** 2, ex["alpha1"], ex["alpha2"], ex["P"], ex["tau"], ex["N1"], ex["N2"],
             ex["x_scale"], ex["fw"], ex["fu"], ex["P_scale"])
     blocks_q = build_check_blocks(*args)
@@ -275,32 +386,69 @@ def verify_exact_data(ex: dict) -> dict:
              [[fl(v) for v in r] for r in ex["N1"]], [[fl(v) for v in r] for r in ex["N2"]],
              tuple(map(fl, ex["x_scale"])), fl(ex["fw"]), fl(ex["fu"]), tuple(map(fl, ex["P_scale"])))
     blocks_f = build_check_blocks(*fargs)
-    tau_block = blocks_f.pop("tau")
-    fc = V.float_check(blocks_f, FLOAT_REL_MARGIN)
+    blocks_f.pop("tau")
     tau_q = blocks_q.pop("tau")
-    xc = V.exact_check(blocks_q, EXACT_MARGIN)
+    red_f, zeros_f = _reduce(blocks_f, zero)
+    red_q, zeros_q = _reduce(blocks_q, zero)
+    fc = V.float_check(red_f, FLOAT_REL_MARGIN)
+    xc = V.exact_check(red_q, EXACT_MARGIN)
     tc = V.exact_check({"tau": tau_q}, Fraction(0))
+    zero_ok = all(Fraction(v) == 0 for vals in zeros_q.values() for v in vals)
+    # the float rebuild of an exactly-zero row is zero up to rounding
+    zero_f_ok = all(abs(float(v)) <= 1e-9 * max(1.0, _fnorm(blocks_f[n][0]))
+                    for n, vals in zeros_f.items() for v in vals)
     res = multiplier_residual(ex["N1"], ex["N2"], X_EXPS_ELLIPSOID)
     ident = all(Fraction(v) == 0 for v in res.values())
     a_ok = ex["alpha1"] > 0 and ex["alpha2"] >= 0
-    passed = fc.passed and xc.passed and tc.passed and ident and a_ok
+    passed = fc.passed and xc.passed and tc.passed and ident and a_ok and zero_ok and zero_f_ok
     fails = fc.failures() + xc.failures + tc.failures
+    if not zero_ok:
+        fails.append("a row declared identically zero is not exactly zero")
+    if not zero_f_ok:
+        fails.append("a row declared identically zero is not zero in the float rebuild")
     if not ident:
         fails.append("multiplier identity r^-1/2 x'N1x + x'N2x == 0 does not hold exactly")
     if not a_ok:
         fails.append("alpha1 > 0 and alpha2 >= 0 required")
     return {"passed": passed, "float": fc, "exact": xc, "identity": ident, "failures": fails,
+            "zero_rows": {n: list(v) for n, v in zero.items()}, "zero_rows_exact": zero_ok,
             "float_margin": FLOAT_REL_MARGIN, "exact_margin": EXACT_MARGIN,
             "min_float_slack": min(-b.extreme_eig if b.sense == "<=0" else b.extreme_eig
                                    for b in fc.blocks)}
 
 
+def _fnorm(M) -> float:
+    return float(np.max(np.abs(np.asarray(M, dtype=float)))) if np.size(M) else 0.0
+
+
+def float_precheck(ex_float: dict, zero: dict) -> bool:
+    """Cheap float-only screen of a candidate (same builder, float data); no claim is made."""
+    blocks_f = build_check_blocks(*ex_float)
+    blocks_f.pop("tau")
+    red_f, _ = _reduce(blocks_f, zero)
+    return V.float_check(red_f, FLOAT_REL_MARGIN).passed
+
+
 def _bounds(ex: dict, k, Lq: Fraction) -> dict:
-    """Bounds read off the exact P: ||Z|| <= sqrt((P^-1)_33), ||S|| <= (P^-1)_11 and the cascade."""
-    Pinv = _inv3(ex["P"])
+    """Bounds read off the exact P (theory-sound.md §4).
+
+    ||Z|| <= sqrt((P^-1)_33); ||S|| <= (P^-1)_11 (from s^2 = ||S||) and, in the 3-state form,
+    ||S|| <= sqrt((P^-1)_22) (from zeta_2 = S): the smaller is the direct bound.  For the 2-state
+    form (zero s^2 row/column) the inverse is that of the 2x2 block on (s, a).  Cascade:
+    k1 r^(1/2) + k2 r = Zmax + L."""
+    P = ex["P"]
+    if P[1][1] == 0 and P[0][1] == 0 and P[1][2] == 0:
+        a, b, d = P[0][0], P[0][2], P[2][2]
+        det = a * d - b * b
+        inv11, inv33, inv22 = d / det, a / det, None
+    else:
+        Pinv = _inv3(P)
+        inv11, inv33, inv22 = Pinv[0][0], Pinv[2][2], Pinv[1][1]
     up = 1 + 1e-12
-    Z = math.sqrt(float(Pinv[2][2])) * up
-    S_direct = float(Pinv[0][0]) * up
+    Z = math.sqrt(float(inv33)) * up
+    S_direct = float(inv11) * up
+    if inv22 is not None:
+        S_direct = min(S_direct, math.sqrt(float(inv22)) * up)
     k1, k2 = float(k[0]), float(k[1])
     c = Z + float(Lq)
     if k2 > 0:
@@ -330,132 +478,221 @@ class EllipsoidFamily:
     name: ClassVar[str] = "ellipsoid"
 
     def certify(self, gains: Gains, disturbance: Disturbance, *, minimise: str = "S",
-                x0: Any = None, solver: str = "CLARABEL", bisect_steps: int = 7,
-                **_ignored: Any) -> MethodResult:
+                x0: Any = None, solver: str = "CLARABEL", bisect_steps: int = 5,
+                forms: Any = None, **_ignored: Any) -> MethodResult:
+        """Search, then verify.  ``forms`` (optional) restricts the structures tried
+        ("3-state", "energy", "2-state"); by default :func:`forms_for` decides from the gains.
+
+        ``minimise``: both "S" and "Z" shrink the level of (P^-1)_33 (the Z bound): the
+        reported S bound is the cascade bound, an increasing function of that level, and the
+        direct bound (P^-1)_11 is orders of magnitude larger wherever we measured (it is still
+        computed and used when smaller).  ``solver`` is accepted for API compatibility; the
+        SDP is always solved by Clarabel through its compiled conic data."""
         if minimise not in ("S", "Z"):
             raise BadInputError(f"minimise must be 'S' or 'Z', got {minimise!r}")
         t_start = time.perf_counter()
         nz = Normalisation.of(gains, disturbance.L)
-        k = nz.k
-        if k[1] == 0 and k[3] == 0:
-            return MethodResult(self.name, Verdict.UNKNOWN,
-                                "With k2 = k4 = 0 this certificate cannot exist: the r^2 entry of the "
-                                "unweighted block is alpha2*p22 >= 0 and no multiplier reaches it, so a "
-                                "strict LMI with P > 0 is impossible (theory-sound.md, 'k2 = k4 = 0'). "
-                                "Practical stability is not disproved; use k2 > 0 or k4 > 0.",
-                                {"verdict": "unknown", "reason": "structural: k2 = k4 = 0",
-                                 "verification": {"float_margin": FLOAT_REL_MARGIN, "exact": False}})
-        sdp_z = _sdp(2, nz.d2)
-        n0, s0t = sdp_z.n_solves, sdp_z.solver_seconds
-        kap = nz.kappa
-        k3n = float(kap[2])
-        k23 = float(kap[1]) * float(kap[2])
-        alphas = [(r1 * k3n, r2 * k23) for r2 in ALPHA2_RATIOS for r1 in ALPHA1_RATIOS]
         statuses: dict = {}
-        # --- 1. alpha scan at a probe level on Z (normalised units: Z in units of L)
-        probe = 1.05 ** 2
+        cands = forms_for(nz.kappa)
+        if forms is not None:
+            want = (forms,) if isinstance(forms, str) else tuple(forms)
+            cands = [f for f in cands if f.name in want]
+        tally = {"n": 0, "sec": 0.0, "exact_checks": 0}
         best = None
-        for a1, a2 in alphas:
-            out, lam, vals = sdp_z.run(kap, a1, a2, probe, solver)
-            statuses[out.raw_status] = statuses.get(out.raw_status, 0) + 1
-            if lam is not None and (best is None or lam > best[0]):
-                best = (lam, a1, a2)
+        tried = []
+        for form in cands:
+            sdp = _sdp(form, nz.d2)
+            n0, s0 = sdp.n_solves, sdp.solver_seconds
+            pts = self._search(nz, form, sdp, statuses, bisect_steps)
+            tally["n"] += sdp.n_solves - n0
+            tally["sec"] += sdp.solver_seconds - s0
+            got = None
+            for level, a1, a2, vals in pts:          # best float point first
+                tally["exact_checks"] += 1
+                got = self._verify_point(nz, form, vals, a1, a2, statuses)
+                if got is not None:
+                    break
+            tried.append(form.name)
+            if got is not None and (best is None or got[0].Z_norm < best[0].Z_norm):
+                best = got + (form,)
+                break                                  # forms are ordered best first
         if best is None:
-            # nothing solved at the probe: try a loose level once per alpha
-            for a1, a2 in alphas:
-                out, lam, vals = sdp_z.run(kap, a1, a2, 100.0, solver)
-                statuses[out.raw_status] = statuses.get(out.raw_status, 0) + 1
-                if lam is not None and (best is None or lam > best[0]):
-                    best = (lam, a1, a2)
-        if best is None:
-            return self._unknown("the solver returned no solved point for any alpha", statuses,
-                                 t_start, sdp_z, n0, s0t)
-        _, a1, a2 = best
-        # --- 2. bisection on the level of (P^-1)_33, keeping the best VERIFIED point
-        lo, hi = 1.0, 1.05
-        cand = self._try(nz, sdp_z, a1, a2, hi ** 2, solver, statuses)
-        while cand is None and hi < 1e4:
-            lo, hi = hi, hi * 3.0
-            cand = self._try(nz, sdp_z, a1, a2, hi ** 2, solver, statuses)
-        if cand is None:
-            return self._unknown("no solved point passed the margin and the exact re-check "
-                                 f"(alpha1~={a1:.3g}, alpha2~={a2:.3g} normalised)", statuses,
-                                 t_start, sdp_z, n0, s0t)
-        for _ in range(bisect_steps):
-            mid = 0.5 * (lo + hi)
-            c2 = self._try(nz, sdp_z, a1, a2, mid ** 2, solver, statuses)
-            if c2 is not None:
-                hi, cand = mid, c2
-            else:
-                lo = mid
-        cert, report = cand
-        return self._result(gains, disturbance, cert, report, statuses, t_start, sdp_z, n0, s0t,
-                            x0, minimise)
+            why = ("no solved point passed the margin and the exact re-check "
+                   f"(forms tried: {', '.join(tried) or 'none'})")
+            if nz.kappa[1] > 0 and nz.kappa[3] == 0:
+                why += ("; k2 > 0 with k4 = 0 is a known gap of this family: to first order in "
+                        "alpha2 the unweighted (s^2, a) minor needs |p23| > kappa2 p33 while "
+                        "P > 0 needs |p23| < kappa2 p33 (theory-sound.md §2b)")
+            return self._unknown(why, statuses, t_start, tally)
+        cert, report, form = best
+        return self._result(gains, disturbance, cert, report, statuses, t_start, tally, x0,
+                            minimise, form)
 
-    # ------------------------------------------------------------------ internals
-    def _try(self, nz, sdp, a1, a2, level, solver, statuses):
-        out, lam, vals = sdp.run(nz.kappa, a1, a2, level, solver)
-        statuses[out.raw_status] = statuses.get(out.raw_status, 0) + 1
-        if lam is None or lam < ACCEPT_MARGIN:
+    # ------------------------------------------------------------------ search
+    def _search(self, nz, form, sdp, statuses, iters):
+        """Float candidates (level, a1, a2, vals), best (smallest level) first.
+
+        Regula falsi on the level t of (P^-1)_33 for the concave increasing margin
+        lam*(t), then a short multiplicative search on alpha1/kappa3; warm-started from the
+        last success of this form in this process."""
+        kap = [float(x) for x in nz.kappa]
+        k2, k3, k4 = kap[1], kap[2], kap[3]
+        a2 = A2_RATIO * k2 * k3 if form.name == "3-state" else 0.0
+        last = _LAST.get(form.key)
+        r1 = last[0] if last else R1_DEFAULT
+        found: dict = {}
+
+        keep = [i for i in range(3) if i not in form.p_zero]
+
+        def achieved(vals):
+            """(Pt^-1)_33 of the solution itself (<= the level asked for)."""
+            Pk = vals["Pt"][np.ix_(keep, keep)]
+            try:
+                return float(np.linalg.inv(Pk)[-1, -1])
+            except np.linalg.LinAlgError:
+                return math.inf
+
+        def lam(t, r):
+            st, vals, lm, _ = sdp.solve((k2, k3, k4, r * k3, a2), level=t)
+            statuses[st] = statuses.get(st, 0) + 1
+            if vals is None:
+                return None, t
+            if lm >= ACCEPT_MARGIN:
+                found[(t, r)] = vals
+            return lm, min(t, achieved(vals))
+
+        def root(r, t_hi, lam_hi=None, t_lo=1.0):
+            """Bisection in sqrt(level); a feasible solve moves t_hi to the level it achieved.
+
+            (lam*(t) is concave but nearly flat above the root and steep below it, so chords
+            converge slowly; the achieved level of a max-margin solution is often far below
+            the level asked for.)  t = 1 (||Z|| <= L) is never feasible (proved floor)."""
+            if lam_hi is None:
+                l_hi, a_hi = lam(t_hi, r)
+            else:
+                l_hi, a_hi = lam_hi, t_hi
+            k = 0
+            while (l_hi is None or l_hi < LAM_TARGET) and k < 10:
+                t_lo = t_hi
+                t_hi *= 2.0
+                l_hi, a_hi = lam(t_hi, r)
+                k += 1
+            if l_hi is None or l_hi < LAM_TARGET:
+                return None, None
+            t_hi = max(a_hi, t_lo)
+            for _ in range(iters):
+                if t_hi - t_lo <= LEVEL_RTOL * t_hi:
+                    break
+                t = (0.5 * (math.sqrt(t_lo) + math.sqrt(t_hi))) ** 2
+                lt, at = lam(t, r)
+                if lt is not None and lt >= LAM_TARGET:
+                    t_hi, l_hi = max(at, t_lo), lt
+                else:
+                    t_lo = t
+            return t_hi, l_hi
+
+        t0 = last[1] * 1.01 if last else 1.05 ** 2
+        t_best, l_best = root(r1, t0, t_lo=1.0)
+        if t_best is None and last:
+            r1 = R1_DEFAULT
+            t_best, l_best = root(r1, 1.05 ** 2)
+        if t_best is None:
+            return []
+        # alpha1: multiplicative pattern search at a slightly tighter level
+        step = ALPHA_STEP
+        moved = False
+        for _ in range(ALPHA_MOVES):
+            t_try = t_best * (1 - 4 * LEVEL_RTOL)
+            better = None
+            for f in ((step, 1 / step) if not moved else (step,)):
+                lt, _ = lam(t_try, r1 * f)            # both directions compared on the first move
+                if lt is not None and lt >= LAM_TARGET and (better is None or lt > better[1]):
+                    better = (r1 * f, lt, f)
+            if better is None:
+                break
+            r1, l_new, step = better[0], better[1], better[2]
+            moved = True
+            t_new, l_new = root(r1, t_try, l_new)
+            if t_new is None:
+                break
+            t_best, l_best = t_new, l_new
+        _LAST[form.key] = (r1, t_best)
+        pts = sorted(((achieved(v), r * k3, a2, v) for (t, r), v in found.items()), key=lambda p: p[0])
+        return pts[:MAX_EXACT_TRIES]
+
+    def _verify_point(self, nz, form, vals, a1, a2, statuses):
+        ex = self._exact_data(nz, form, vals, a1, a2)
+        if ex is None:
+            statuses["discarded_by_projection"] = statuses.get("discarded_by_projection", 0) + 1
             return None
-        ex = self._exact_data(nz, vals, a1, a2)
         rep = verify_exact_data(ex)
         if not rep["passed"]:
             statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
             return None
-        return self._certificate(nz, ex), rep
+        return self._certificate(nz, ex, form), rep
 
     @staticmethod
-    def _exact_data(nz, vals, a1, a2) -> dict:
+    def _exact_data(nz, form, vals, a1, a2) -> dict | None:
         Ptq = V.to_fraction((vals["Pt"] + vals["Pt"].T) / 2, MAX_DEN)
         Pt = [[Ptq[i, j] for j in range(3)] for i in range(3)]
         c = [Fraction(float(v)).limit_denominator(MAX_DEN) for v in vals["c"]]
         tau = [max(Fraction(0), Fraction(float(v)).limit_denominator(MAX_DEN)) for v in vals["tau"]]
         a1q = Fraction(a1).limit_denominator(MAX_DEN)
-        a2q = Fraction(a2).limit_denominator(MAX_DEN)
+        a2q = Fraction(a2).limit_denominator(MAX_DEN) if form.name == "3-state" else Fraction(0)
+        if form.name != "3-state":
+            Pt, c, tau = project_structure(nz, form, Pt, c, tau, a1q, a2q)
+            if Pt is None:
+                return None
         ph = physical_from_normalised(nz, Pt, c, tau, a1q, a2q)
         dz = nz.dz()
         return {"k": nz.k, "L": nz.L, "alpha1": ph["alpha1"], "alpha2": ph["alpha2"], "P": ph["P"],
                 "tau": ph["tau"], "N1": ph["N1"], "N2": ph["N2"], "x_scale": ph["x_scale"],
                 "fw": ph["fw"], "fu": ph["fu"],
                 "P_scale": (nz.sh * dz[0], nz.sh * nz.sh * dz[1], nz.L),
+                "form": form.name, "zero_rows": {n: list(r) for n, r in form.zero},
+                "P_zero_rows": list(form.p_zero),
                 "normalised": {"Pt": Pt, "c": c, "tau": tau, "alpha1": a1q, "alpha2": a2q}}
 
     @staticmethod
-    def _certificate(nz, ex) -> EllipsoidCertificate:
+    def _certificate(nz, ex, form=None) -> EllipsoidCertificate:
         b = _bounds(ex, nz.k, nz.L)
         f = lambda M: np.array([[float(v) for v in r] for r in M])  # noqa: E731
         return EllipsoidCertificate(P=f(ex["P"]), alpha1=float(ex["alpha1"]), alpha2=float(ex["alpha2"]),
                                     S_norm=b["S"], Z_norm=b["Z"], L=float(nz.L), S_bound_kind=b["kind"],
                                     S_direct=b["S_direct"], S_cascade=b["S_cascade"],
                                     tau=tuple(float(t) for t in ex["tau"]), N1=f(ex["N1"]), N2=f(ex["N2"]),
-                                    gains=tuple(float(x) for x in nz.k), exact=ex)
+                                    gains=tuple(float(x) for x in nz.k), exact=ex,
+                                    form=ex.get("form", "3-state"))
 
-    def _unknown(self, why, statuses, t_start, sdp, n0, s0t) -> MethodResult:
+    def _unknown(self, why, statuses, t_start, tally) -> MethodResult:
         ev = {"verdict": "unknown", "reason": why, "solver_statuses": statuses,
-              "n_solves": sdp.n_solves - n0, "seconds": time.perf_counter() - t_start,
+              "n_solves": tally["n"], "solver_seconds": tally["sec"],
+              "seconds": time.perf_counter() - t_start,
               "verification": {"float_margin": FLOAT_REL_MARGIN, "exact": False}}
         return MethodResult(self.name, Verdict.UNKNOWN, f"Not certified: {why}.", ev)
 
-    def _result(self, gains, dist, cert, rep, statuses, t_start, sdp, n0, s0t, x0, minimise):
+    def _result(self, gains, dist, cert, rep, statuses, t_start, tally, x0, minimise, form):
         ex = cert.exact
+        lem = cert.lemma1()
         ev = {
+            "form": cert.form,
             "bounds": {"S_norm": cert.S_norm, "Z_norm": cert.Z_norm, "S_bound_kind": cert.S_bound_kind,
                        "S_direct": cert.S_direct, "S_cascade": cert.S_cascade},
             "P": cert.P.tolist(), "alpha1": cert.alpha1, "alpha2": cert.alpha2,
-            "lemma1": {"gamma": cert.alpha2, "beta": cert.alpha2, "alpha1": cert.lam_min,
-                       "alpha2": cert.lam_max},
+            "lemma1": lem,
             "verification": {"float_margin": FLOAT_REL_MARGIN, "exact": bool(rep["exact"].passed),
                              "exact_margin": str(EXACT_MARGIN), "identity_exact": rep["identity"],
+                             "zero_rows": rep["zero_rows"], "zero_rows_exact": rep["zero_rows_exact"],
                              "min_float_slack": rep["min_float_slack"],
                              "blocks": [b.to_json() for b in rep["float"].blocks]},
             "multipliers": {"tau": list(cert.tau), "N1": cert.N1.tolist(), "N2": cert.N2.tolist()},
             "exact": {"P": V.fractions_to_json(to_array(ex["P"])),
                       "alpha1": str(ex["alpha1"]), "alpha2": str(ex["alpha2"]),
-                      "tau": [str(t) for t in ex["tau"]], "L": str(ex["L"])},
+                      "tau": [str(t) for t in ex["tau"]], "L": str(ex["L"]), "form": cert.form},
             "minimise": minimise,
-            "solver_statuses": statuses, "n_solves": sdp.n_solves - n0,
-            "solver_seconds": sdp.solver_seconds - s0t,
+            "objective": "level of (P^-1)_33 (Z bound); the cascade S bound is increasing in it",
+            "solver_statuses": statuses, "n_solves": tally["n"], "exact_checks": tally["exact_checks"],
+            "solver_seconds": tally["sec"],
             "seconds": time.perf_counter() - t_start,
         }
         if x0 is not None:
@@ -463,9 +700,11 @@ class EllipsoidFamily:
             ev["entry"] = {"V0": cert.V(S0v, Z0v), "level": 1.01,
                            "T_entry": cert.entry_time(S0v, Z0v, 1.01),
                            "note": "time after which V <= 1.01; inside, ||Z|| <= sqrt(1.01)*Z_norm"}
-        reason = (f"Certified: {{V <= 1}} is invariant and attracting for every ||xi|| <= {dist.L:.4g}; "
-                  f"ultimately ||Z|| <= {cert.Z_norm:.4g} and ||S|| <= {cert.S_norm:.4g} "
-                  f"({cert.S_bound_kind} bound). Re-checked in float and exactly.")
+        rate = ("V' <= -alpha1 ||S||^(-1/2) (V - 1) (alpha2 = 0: finite entry time, no exponential "
+                "Lemma 1 estimate)" if cert.alpha2 == 0 else "V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1)")
+        reason = (f"Certified ({cert.form} form): {{V <= 1}} is invariant and attracting for every "
+                  f"||xi|| <= {dist.L:.4g}; ultimately ||Z|| <= {cert.Z_norm:.4g} and ||S|| <= "
+                  f"{cert.S_norm:.4g} ({cert.S_bound_kind} bound); {rate}. Re-checked in float and exactly.")
         return MethodResult(self.name, Verdict.CERTIFIED, reason, ev, cert)
 
     def explain(self, gains: Gains, disturbance: Disturbance) -> str:

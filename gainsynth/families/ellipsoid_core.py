@@ -59,7 +59,18 @@ def to_array(M: list) -> np.ndarray:
 
 def _sym(M: list) -> list:
     n = len(M)
-    return [[(M[i][j] + M[j][i]) / 2 if i != j else M[i][i] for j in range(n)] for i in range(n)]
+    return [[_halfsum(M[i][j], M[j][i]) if i != j else M[i][i] for j in range(n)] for i in range(n)]
+
+
+def _halfsum(x, y):
+    """(x + y)/2 without leaving exact arithmetic: int + int gives a Fraction, not a float.
+
+    (A plain ``/ 2`` turned structurally-zero int entries into float 0.0, and a later
+    ``0.0 + Fraction`` is a *rounded float*: the exact builder must never produce one.)"""
+    s = x + y
+    if isinstance(s, int):
+        return Fraction(s, 2)
+    return s / 2
 
 
 def _add(A: list, B: list) -> list:
