@@ -80,3 +80,54 @@ def test_finite_time_infeasibility_is_rechecked(run_cli, tmp_path):
     path = _save(run_cli, tmp_path, "-m", "finite-time")
     code, out, _ = run_cli("verify", path)
     assert code == 0 and "finite-time convergence is impossible" in out
+
+
+@pytest.fixture(scope="module")
+def ellipsoid_cert(tmp_path_factory):
+    from gainsynth.certfile import save_certificate
+    from gainsynth.certify import certify
+    from gainsynth.gains import Disturbance, Gains
+    path = tmp_path_factory.mktemp("cert") / "ellipsoid.json"
+    save_certificate(certify(Gains(30, 1, 0.5, 0.001), Disturbance.with_defaults(), methods="ellipsoid"), path)
+    return path.read_text()
+
+
+def test_fresh_ellipsoid_certificate_verifies_without_a_solver(tmp_path, ellipsoid_cert):
+    import subprocess
+    import sys
+    p = tmp_path / "c.json"
+    p.write_text(ellipsoid_cert)
+    code = ("import sys, builtins\n"
+            "real = builtins.__import__\n"
+            "def guard(name, *a, **k):\n"
+            "    if name.split('.')[0] in ('cvxpy', 'clarabel', 'scs'):\n"
+            "        raise ImportError('solver imported during verify: ' + name)\n"
+            "    return real(name, *a, **k)\n"
+            "builtins.__import__ = guard\n"
+            "from gainsynth.certfile import verify_file\n"
+            f"r = verify_file({str(p)!r}); print(r['passed'], r['problems'])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith("True"), out.stdout
+
+
+@pytest.mark.parametrize("edit, needle", [
+    ("P", "LDL^T"),
+    ("claimed", "do not follow from P"),
+    ("L", "covers ||xi||"),
+])
+def test_tampered_ellipsoid_certificate_fails(run_cli, tmp_path, ellipsoid_cert, edit, needle):
+    from fractions import Fraction
+    doc = json.loads(ellipsoid_cert)
+    data = doc["methods"]["ellipsoid"]["data"]
+    if edit == "P":
+        P = data["exact"]["P"]
+        P[2][2] = {"q": str(Fraction(P[2][2]["q"]) / 10)}
+    elif edit == "claimed":
+        data["claimed"]["S_norm"] *= 0.5
+    else:
+        doc["disturbance"]["L"] *= 1.5
+    p = tmp_path / "c.json"
+    p.write_text(json.dumps(doc))
+    code, out, _ = run_cli("verify", p)
+    assert code == 1 and needle in out

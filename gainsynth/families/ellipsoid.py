@@ -707,6 +707,47 @@ class EllipsoidFamily:
                   f"{cert.S_norm:.4g} ({cert.S_bound_kind} bound); {rate}. Re-checked in float and exactly.")
         return MethodResult(self.name, Verdict.CERTIFIED, reason, ev, cert)
 
+    # ---- certificate files (gainsynth.certfile) ----------------------------------------
+    def certificate_data(self, result: MethodResult, gains: Gains, disturbance: Disturbance) -> dict | None:
+        """Everything needed to re-check without a solver: exact rationals plus floats."""
+        cert = result.certificate
+        if result.verdict is not Verdict.CERTIFIED or cert is None or not cert.exact:
+            return None
+        return {"kind": "ellipsoid", "form": cert.form, "exact": _to_jsonable(cert.exact),
+                "claimed": {"S_norm": cert.S_norm, "Z_norm": cert.Z_norm, "S_bound_kind": cert.S_bound_kind},
+                "floats": {"P": np.asarray(cert.P, dtype=float).tolist(), "alpha1": cert.alpha1,
+                           "alpha2": cert.alpha2, "tau": [float(t) for t in cert.tau],
+                           "N1": None if cert.N1 is None else np.asarray(cert.N1, dtype=float).tolist(),
+                           "N2": None if cert.N2 is None else np.asarray(cert.N2, dtype=float).tolist()}}
+
+    def verify_data(self, data: dict, gains: Gains, disturbance: Disturbance, claimed=None) -> tuple[bool, str]:
+        """Rebuild every block exactly from the rational data and re-derive the claimed bounds."""
+        try:
+            ex = _from_jsonable(data["exact"])
+            claim = data["claimed"]
+            S_claim, Z_claim = float(claim["S_norm"]), float(claim["Z_norm"])
+            k = tuple(Fraction(v) for v in ex["k"])
+            Lq = Fraction(ex["L"])
+        except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
+            return False, f"malformed ellipsoid data ({exc})"
+        if k != tuple(gains.as_fractions()):
+            return False, "the certificate's gains differ from the file's gains"
+        if Lq < Fraction(disturbance.L):
+            return False, f"the certificate covers ||xi|| <= {float(Lq):.6g} < the file's L = {disturbance.L:.6g}"
+        try:
+            rep = verify_exact_data(ex)
+        except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError) as exc:
+            return False, f"malformed ellipsoid data ({exc})"
+        if not rep["passed"]:
+            return False, "; ".join(rep["failures"][:3]) or "exact re-check failed"
+        b = _bounds(ex, k, Lq)
+        tol = 1e-9
+        if Z_claim < b["Z"] * (1 - tol) or S_claim < b["S"] * (1 - tol):
+            return False, (f"claimed bounds ||S|| <= {S_claim:.6g}, ||Z|| <= {Z_claim:.6g} do not follow "
+                           f"from P (re-derived {b['S']:.6g}, {b['Z']:.6g})")
+        return True, (f"every LMI block re-checked exactly (LDL^T) and in float; bounds re-derived from P: "
+                      f"||S|| <= {b['S']:.6g} ({b['kind']}), ||Z|| <= {b['Z']:.6g}")
+
     def explain(self, gains: Gains, disturbance: Disturbance) -> str:
         nz = Normalisation.of(gains, disturbance.L)
         k1, k2, k3, k4 = gains.as_tuple()
@@ -735,3 +776,28 @@ def _split_x0(x0):
     if isinstance(x0, (tuple, list)) and len(x0) == 2:
         return np.asarray(x0[0], float), np.asarray(x0[1], float)
     raise BadInputError("x0 must be (S0, Z0), a 6-vector or {'S': .., 'Z': ..}")
+
+
+def _to_jsonable(x):
+    """Fractions -> 'p/q' strings (ints stay JSON numbers: they are indices)."""
+    if isinstance(x, Fraction):
+        return {"q": str(x)}
+    if isinstance(x, dict):
+        return {str(k): _to_jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [_to_jsonable(v) for v in x]
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.floating,)):
+        return float(x)
+    return x
+
+
+def _from_jsonable(x):
+    if isinstance(x, dict):
+        if set(x) == {"q"}:
+            return Fraction(x["q"])
+        return {k: _from_jsonable(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_from_jsonable(v) for v in x]
+    return x
