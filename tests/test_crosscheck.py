@@ -153,3 +153,22 @@ def test_thorough_cross_check_of_generous_bounds():
     assert res.violations == [], res.violations[:3]
     assert len(res.adversaries) == 6
     assert res.runs > 500
+
+
+def test_two_state_P_is_accepted_and_a_scaled_one_is_flagged():
+    """The 2-state form's P (zero S row/column) is checked like any other: a valid one passes,
+    one scaled up by 10 (ellipsoid too small) is flagged."""
+    from gainsynth.families.ellipsoid import EllipsoidFamily
+    from gainsynth.gains import Disturbance
+    g = Gains(30, 0, 0.5, 0)
+    r = EllipsoidFamily().certify(g, Disturbance(L=PAPER_L, L_dot=None))
+    assert r.certified and r.evidence["form"] == "2-state"
+    b = r.certificate.bounds_for_crosscheck()
+    assert cross_check(g, CertifiedBounds(**b)).violations == []
+    bad = dict(b, P=(10 * np.asarray(b["P"])).tolist())
+    assert cross_check(g, CertifiedBounds(**bad)).violations
+
+
+def test_indefinite_P_is_bad_input():
+    with pytest.raises(BadInputError):
+        CertifiedBounds(L=1.0, P=[[1, 0, 0], [0, 0, 0], [0, 0, -1]])

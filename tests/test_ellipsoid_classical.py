@@ -36,7 +36,8 @@ def test_certified_exactly(results, k, form):
     if form == "2-state":
         P = cert.exact["P"]
         assert P[1][1] == 0 and P[0][1] == 0 and P[1][2] == 0
-        assert cert.bounds_for_crosscheck()["P"] is None
+        b = cert.bounds_for_crosscheck()               # the simulator checks the 2-state V too
+        assert b["P"] is not None and b["gamma"] is None
     else:
         assert cert.exact["P"][1][2] == 0
         assert cert.exact["P"][1][1] == Fraction(cert.exact["k"][3]) * cert.exact["P"][2][2]

@@ -179,12 +179,7 @@ class EllipsoidCertificate:
         # S_norm is the better of the bound over the whole ellipsoid (direct) and the cascade
         # bound, which is ultimate (valid once ||S|| is below it): the simulator checks each
         # with its own meaning.
-        # The 2-state form's P has a zero s^2 row/column: V is positive definite as a function of
-        # (S, Z) but the simulator's CertifiedBounds requires a positive definite 3x3 P, so the
-        # 2-state certificate hands over its bounds without P (steady-window checks only).
-        if self.form == "2-state":
-            return {"L": self.L, "S_norm": min(self.S_direct, self.S_cascade), "Z_norm": self.Z_norm,
-                    "P": None, "gamma": None, "beta": None}
+        # The 2-state form's P has a zero s^2 row/column; V stays positive definite in (S, Z).
         out = {"L": self.L, "S_norm": self.S_direct, "Z_norm": self.Z_norm,
                "P": self.P.tolist(), "gamma": self.alpha2 if self.alpha2 > 0 else None,
                "beta": self.alpha2 if self.alpha2 > 0 else None}

@@ -40,7 +40,7 @@ from gainsynth.errors import BadInputError, CrossCheckViolation
 from gainsynth.gains import Gains, nonnegative, positive
 from gainsynth.closed_loop import rhs
 from gainsynth.simulation import disturbances as dist
-from gainsynth.simulation.sliding import DEFAULT_DT, lyapunov_V, scale_to_level, simulate
+from gainsynth.simulation.sliding import DEFAULT_DT, lyapunov_V, scale_to_level, simulate, validate_P
 
 
 @dataclass
@@ -94,14 +94,7 @@ class CertifiedBounds:
         if self.L_dot is not None:
             self.L_dot = positive("L_dot", self.L_dot)
         if self.P is not None:
-            P = np.asarray(self.P, dtype=float)
-            if P.shape != (3, 3) or not np.all(np.isfinite(P)):
-                raise BadInputError(f"P must be a finite 3x3 matrix, got shape {P.shape}")
-            if not np.allclose(P, P.T, rtol=1e-12, atol=0):
-                raise BadInputError("P must be symmetric")
-            if np.min(np.linalg.eigvalsh(P)) <= 0:
-                raise BadInputError("P must be positive definite")
-            self.P = 0.5 * (P + P.T)
+            self.P = validate_P(self.P)
         if self.gamma is not None:
             self.gamma = positive("gamma", self.gamma)
             self.beta = self.gamma if self.beta is None else positive("beta", self.beta)

@@ -91,6 +91,25 @@ _C = {n: i for i, n in enumerate(STAT_NAMES)}
 # --------------------------------------------------------------------------------------
 # Lyapunov function of the attractive ellipsoid
 # --------------------------------------------------------------------------------------
+def validate_P(P) -> np.ndarray:
+    """Symmetric 3x3 P with V = zeta^T (P (x) I3) zeta positive definite in (S, Z).
+
+    Either P > 0, or the 2-state form: zero S row/column and P > 0 on the
+    (S/||S||^(1/2), Z) block.  Raises BadInputError otherwise.
+    """
+    P = np.asarray(P, dtype=float)
+    if P.shape != (3, 3) or not np.all(np.isfinite(P)):
+        raise BadInputError(f"P must be a finite 3x3 matrix, got shape {P.shape}")
+    if not np.allclose(P, P.T, rtol=1e-12, atol=0):
+        raise BadInputError("P must be symmetric")
+    two_state = not np.any(P[1, :]) and not np.any(P[:, 1])
+    Pred = P[np.ix_((0, 2), (0, 2))] if two_state else P
+    if np.min(np.linalg.eigvalsh(Pred)) <= 0:
+        raise BadInputError("P must be positive definite (or, for the 2-state form with a zero "
+                            "S row/column, positive definite on the (S/||S||^(1/2), Z) block)")
+    return 0.5 * (P + P.T)
+
+
 def lyapunov_V(P, S, Z) -> np.ndarray:
     """V(S, Z) = zeta^T (P ⊗ I3) zeta, zeta = [S/||S||^(1/2); S; Z] (batched, finite at S = 0).
 
@@ -812,8 +831,8 @@ def simulate(gains: Gains, disturbances: DisturbanceSpec | Sequence[DisturbanceS
     Z0r = np.ascontiguousarray(Z0[si])
     has_P = P is not None
     Pv = dist.p_to_vec(P) if has_P else np.zeros(6)
-    if has_P and np.min(np.linalg.eigvalsh(np.asarray(P, float))) <= 0:
-        raise BadInputError("P must be symmetric positive definite")
+    if has_P:
+        validate_P(P)
     level = positive("level", level)
     use_env = gamma is not None
     g = positive("gamma", gamma) if use_env else 0.0
