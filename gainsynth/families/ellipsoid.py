@@ -15,7 +15,7 @@ Pipeline of :meth:`EllipsoidFamily.certify`:
    alpha2 = 0 and p22 = kappa4 p33, or the 2-state Moreno-Osorio form for k2 = k4 = 0);
 3. solve the SDP through compiled Clarabel conic data (``ellipsoid_conic``, built once per
    process and form): regula falsi on the level of (P^-1)_33 for the max-margin problem, a
-   short search on alpha1, warm-started from this process's last success;
+   short search on alpha1 from a fixed start (no history: results do not depend on call order);
 4. round the best float candidate to rationals, project it exactly onto the form's identities,
    map it *exactly* to physical units and re-check every block in float (eigenvalues) and
    exactly (LDL^T over Q), plus the multiplier identity, the declared zero rows (exact) and
@@ -54,9 +54,12 @@ EXACT_MARGIN = Fraction(1, 10**11)
 MAX_DEN = 10**12
 #: Search: alpha1 = r kappa3 with r starting here (the optimum is ~0.7-1.0 over the grid we
 #: measured, see theory-sound.md §3), multiplicative steps, at most this many moves.
-R1_DEFAULT = 0.8
-ALPHA_STEP = 1.3
-ALPHA_MOVES = 2
+R1_DEFAULT = 0.5
+#: alpha1/kappa3 starting points tried in turn when the first fails (measured on a 6 x 6 k1 x k3
+#: grid, k1 5..50, k3 0.1..5: from 0.5 every point certifies; 0.8 missed 14 of them).
+R1_FALLBACKS = (0.15, 0.05, 1.5)
+ALPHA_STEP = 2.0
+ALPHA_MOVES = 4
 #: alpha2 = A2_RATIO kappa2 kappa3 in the 3-state form (the bound is insensitive to it).
 A2_RATIO = 0.05
 #: Target margin of the level search (>= ACCEPT_MARGIN) and its relative tolerance.
@@ -106,8 +109,6 @@ def _d2_class(kappa2: float) -> Fraction:
 
 # ============================================================================ the compiled SDP
 _CACHE: dict = {}
-#: per-process memory of the last successful search of each form: (alpha1/kappa3, level)
-_LAST: dict = {}
 
 
 def _sdp(form: Form, d2: Fraction, which: int = 2) -> ConicEllipsoidSDP:
@@ -528,13 +529,14 @@ class EllipsoidFamily:
         """Float candidates (level, a1, a2, vals), best (smallest level) first.
 
         Regula falsi on the level t of (P^-1)_33 for the concave increasing margin
-        lam*(t), then a short multiplicative search on alpha1/kappa3; warm-started from the
-        last success of this form in this process."""
+        lam*(t), then a short multiplicative search on alpha1/kappa3 from a fixed start
+        (deterministic: independent of earlier calls)."""
         kap = [float(x) for x in nz.kappa]
         k2, k3, k4 = kap[1], kap[2], kap[3]
         a2 = A2_RATIO * k2 * k3 if form.name == "3-state" else 0.0
-        last = _LAST.get(form.key)
-        r1 = last[0] if last else R1_DEFAULT
+        # No warm start from earlier gain sets: a verdict and its bounds must not depend on
+        # what else this process certified before (CI gates, sweeps in any order).
+        r1 = R1_DEFAULT
         found: dict = {}
 
         keep = [i for i in range(3) if i not in form.p_zero]
@@ -586,10 +588,13 @@ class EllipsoidFamily:
                     t_lo = t
             return t_hi, l_hi
 
-        t0 = last[1] * 1.01 if last else 1.05 ** 2
-        t_best, l_best = root(r1, t0, t_lo=1.0)
-        if t_best is None and last:
-            r1 = R1_DEFAULT
+        t_best, l_best = root(r1, 1.05 ** 2, t_lo=1.0)
+        for r_try in (R1_DEFAULT, *R1_FALLBACKS):
+            if t_best is not None:
+                break
+            if r_try == r1:
+                continue
+            r1 = r_try
             t_best, l_best = root(r1, 1.05 ** 2)
         if t_best is None:
             return []
@@ -611,7 +616,6 @@ class EllipsoidFamily:
             if t_new is None:
                 break
             t_best, l_best = t_new, l_new
-        _LAST[form.key] = (r1, t_best)
         pts = sorted(((achieved(v), r * k3, a2, v) for (t, r), v in found.items()), key=lambda p: p[0])
         return pts[:MAX_EXACT_TRIES]
 
