@@ -19,49 +19,36 @@ def proven_floor_Z(L: float) -> float:
 
 
 def proven_floor_S(L: float, k1: float, k2: float, k3: float, k4: float, n_T: int = 60,
-                   n_quad: int = 400) -> float:
+                   n_grid: int = 4000) -> float:
     """A proven lower bound on every certified ultimate bound of ||S|| for these gains.
 
-    Argument (docs/theory-sound.md, "A proven floor"): under the admissible
-    constant disturbance xi = -L e the point (S, Z) = (0, L e) is an
-    equilibrium, so it lies in every attracting invariant set.  Flip xi to
-    +L e there.  On [0, T]: s <= 2 L T (since s' <= z + L <= 2L while z <= L),
-    z >= L - (k3 + k4 2LT) T =: L - c, hence s' >= g(s) = 2L - c - k1 s^(1/2) - k2 s.
-    By comparison, s reaches s1 within T whenever int_0^{s1} ds/g(s) <= T
-    (g decreasing, so the right-endpoint Riemann sum bounds the integral from
-    above).  Every certificate must therefore allow ||S|| >= s1; we return the
-    best s1 over a grid of T.  Each gain enters monotonically (larger gains give
-    a smaller floor), so over a box of gains use the upper corners.
+    Argument (docs/theory.md, section 6): under the admissible constant
+    disturbance xi = -L e the point (S, Z) = (0, L e) is an equilibrium, so it
+    lies in every attracting invariant set.  Flip xi to +L e there.  On [0, T]:
+    s <= 2 L T (since s' <= z + L <= 2L while z <= L), z >= L - (k3 + k4 2LT) T =: L - c,
+    hence s' >= g(s) = 2L - c - k1 s^(1/2) - k2 s.  By comparison, s reaches s_j within
+    T whenever int_0^{s_j} ds/g(s) <= T; g decreases, so the right-endpoint Riemann sum on
+    a uniform grid bounds the integral from above.  Every certificate must therefore allow
+    ||S|| >= s_j; we return the best s_j over a grid of T.  Each gain enters monotonically
+    (larger gains give a smaller floor), so over a box of gains use the upper corners.
     """
-    best = 0.0
-    T_hi = 2 * L / max(k3, 1e-300)  # beyond this c >= 2L and g < 0 everywhere
-    for i in range(1, n_T + 1):
-        T = T_hi * i / (n_T + 1)
-        c = (k3 + k4 * 2 * L * T) * T
-        top = 2 * L - c
-        if top <= 0:
-            continue
-        # s* solves k1 sqrt(s) + k2 s = top; search s1 in (0, s*)
-        if k2 > 0:
-            r = (-k1 + math.sqrt(k1 * k1 + 4 * k2 * top)) / (2 * k2)
-        else:
-            r = top / k1
-        s_star = r * r
-        lo, hi = 0.0, s_star
-        for _ in range(40):           # bisection on s1: time-to-reach(s1) <= T ?
-            s1 = 0.5 * (lo + hi)
-            h = s1 / n_quad
-            t_up = 0.0
-            ok = True
-            for j in range(1, n_quad + 1):
-                g = top - k1 * math.sqrt(j * h) - k2 * j * h
-                if g <= 0:
-                    ok = False
-                    break
-                t_up += h / g
-            if ok and t_up <= T:
-                lo = s1
-            else:
-                hi = s1
-        best = max(best, lo)
-    return best
+    import numpy as np
+
+    T = (2 * L / k3) * np.arange(1, n_T + 1) / (n_T + 1)   # beyond 2L/k3, c >= 2L: g < 0
+    c = (k3 + k4 * 2 * L * T) * T
+    top = 2 * L - c
+    keep = top > 0
+    T, top = T[keep], top[keep]
+    if T.size == 0:
+        return 0.0
+    # s* solves k1 sqrt(s) + k2 s = top: g > 0 on [0, s*)
+    r = (-k1 + np.sqrt(k1 * k1 + 4 * k2 * top)) / (2 * k2) if k2 > 0 else top / k1
+    h = (r * r) / n_grid                                  # one uniform grid per T
+    s_grid = h[:, None] * np.arange(1, n_grid)[None, :]   # right endpoints, all < s*
+    g = top[:, None] - k1 * np.sqrt(s_grid) - k2 * s_grid
+    with np.errstate(divide="ignore"):
+        step = np.where(g > 0, h[:, None] / np.where(g > 0, g, 1.0), np.inf)  # rounding at s*: stop
+    t_up = np.cumsum(step, axis=1)                        # >= time for the comparison solution
+    j = (t_up <= T[:, None]).sum(axis=1)                  # t_up is increasing: first j entries
+    reached = np.where(j > 0, s_grid[np.arange(len(T)), np.maximum(j - 1, 0)], 0.0)
+    return float(reached.max())
