@@ -104,7 +104,7 @@ def test_tampered_certificate_fails(paper):
 
 
 def test_k2_positive_k4_zero_is_never_falsely_certified():
-    # known gap (theory-sound.md §2b): no structure of this family is strictly feasible to first
+    # known gap (theory.md §II.2b): no structure of this family is strictly feasible to first
     # order; whatever the verdict, a certificate must carry the exact re-check
     r = EllipsoidFamily().certify(Gains(30, 1, 0.5, 0), Disturbance())
     if r.certified:

@@ -90,7 +90,7 @@ def test_split_of_structured_P_vs_finite_differences(k):
         sp = x @ Qw @ x / s + x @ Qu @ x + y @ Piw @ y / s + y @ Piu @ y
         assert abs(fd - sp) <= 1e-7 * max(1.0, abs(sp))
         if k[1] == 0 and k[3] == 0:
-            # 2-state: the unweighted part vanishes identically (theory-sound.md §2b)
+            # 2-state: the unweighted part vanishes identically (theory.md §II.2b)
             assert np.allclose(Qu, 0) and np.allclose(Piu, 0)
 
 

@@ -5,7 +5,7 @@ V = zeta^T (P (x) I3) zeta with zeta = [S/||S||^(1/2); S; Z] and the certificate
     V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1)      for every ||xi|| <= L,
 
 so {V <= 1} is invariant and attracts every trajectory.  Derivation, proofs and
-the meaning of every block: ``docs/theory-sound.md``.
+the meaning of every block: ``docs/theory.md (Part II)``.
 
 Pipeline of :meth:`EllipsoidFamily.certify`:
 
@@ -53,7 +53,7 @@ EXACT_MARGIN = Fraction(1, 10**11)
 #: Denominator cap when rounding the solver's values.
 MAX_DEN = 10**12
 #: Search: alpha1 = r kappa3 with r starting here (the optimum is ~0.7-1.0 over the grid we
-#: measured, see theory-sound.md §3), multiplicative steps, at most this many moves.
+#: measured, see theory.md §II.3), multiplicative steps, at most this many moves.
 R1_DEFAULT = 0.5
 #: alpha1/kappa3 starting points tried in turn when the first fails (measured on a 6 x 6 k1 x k3
 #: grid, k1 5..50, k3 0.1..5: from 0.5 every point certifies; 0.8 missed 14 of them).
@@ -72,7 +72,7 @@ MAX_EXACT_TRIES = 3
 # ============================================================================ normalisation
 @dataclass(frozen=True)
 class Normalisation:
-    """Exact rational change of units (see theory-sound.md, section 'Normalisation')."""
+    """Exact rational change of units (see theory.md (Part II), section 'Normalisation')."""
 
     k: tuple            # exact physical gains (Fractions)
     L: Fraction         # inflated rational L
@@ -99,7 +99,7 @@ class Normalisation:
 
 
 def _d2_class(kappa2: float) -> Fraction:
-    """Extra scale of the s^2 coordinate: the LMI forces p22 ~ kappa2^2 p33 (theory-sound.md)."""
+    """Extra scale of the s^2 coordinate: the LMI forces p22 ~ kappa2^2 p33 (theory.md (Part II))."""
     if kappa2 >= 0.01:
         return Fraction(1)
     if kappa2 >= 0.001:
@@ -121,7 +121,7 @@ def _sdp(form: Form, d2: Fraction, which: int = 2) -> ConicEllipsoidSDP:
 
 
 def forms_for(kappa) -> list:
-    """Structures tried for these gains, best first (theory-sound.md §2b)."""
+    """Structures tried for these gains, best first (theory.md §II.2b)."""
     k2z, k4z = kappa[1] == 0, kappa[3] == 0
     if k2z and k4z:
         return [form_for("2-state", True, True)]
@@ -307,7 +307,7 @@ def _least_norm(A, b):
 
 
 def physical_from_normalised(nz: Normalisation, Pt, c, tau, a1, a2) -> dict:
-    """Exact map of a rational normalised solution to physical units (theory-sound.md)."""
+    """Exact map of a rational normalised solution to physical units (theory.md (Part II))."""
     k1 = nz.k[0]
     Lq, sh = nz.L, nz.sh
     dz = nz.dz()
@@ -426,7 +426,7 @@ def float_precheck(ex_float: dict, zero: dict) -> bool:
 
 
 def _bounds(ex: dict, k, Lq: Fraction) -> dict:
-    """Bounds read off the exact P (theory-sound.md §4).
+    """Bounds read off the exact P (theory.md §II.4).
 
     ||Z|| <= sqrt((P^-1)_33); ||S|| <= (P^-1)_11 (from s^2 = ||S||) and, in the 3-state form,
     ||S|| <= sqrt((P^-1)_22) (from zeta_2 = S): the smaller is the direct bound.  For the 2-state
@@ -518,7 +518,7 @@ class EllipsoidFamily:
             if nz.kappa[1] > 0 and nz.kappa[3] == 0:
                 why += ("; k2 > 0 with k4 = 0 is a known gap of this family: to first order in "
                         "alpha2 the unweighted (s^2, a) minor needs |p23| > kappa2 p33 while "
-                        "P > 0 needs |p23| < kappa2 p33 (theory-sound.md §2b)")
+                        "P > 0 needs |p23| < kappa2 p33 (theory.md §II.2b)")
             return self._unknown(why, statuses, t_start, tally)
         cert, report, form = best
         return self._result(gains, disturbance, cert, report, statuses, t_start, tally, x0,

@@ -1,6 +1,6 @@
 """The ellipsoid SDP in Clarabel's conic form, compiled once per process (no CVXPY per solve).
 
-The SDP (normalised units k1 = L = 1, solver-scaled coordinates, see ``theory-sound.md`` §3):
+The SDP (normalised units k1 = L = 1, solver-scaled coordinates, see ``theory.md (Part II)`` §3):
 
     variables v = (Pt[6], c[nb], tau[4], lam, t)
     every block (reduced to its kept rows)  <=  -lam I        (PSD cones)
@@ -71,7 +71,7 @@ class Form:
 def form_for(kind: str, kappa2_zero: bool, kappa4_zero: bool) -> Form:
     """The structure of ``kind`` for the gain pattern (which of kappa2, kappa4 vanish).
 
-    Derivation: ``theory-sound.md`` §2b.  Indices of x = (1, s, s^2, a, b, s b).
+    Derivation: ``theory.md (Part II)`` §2b.  Indices of x = (1, s, s^2, a, b, s b).
 
     * "3-state": nothing forced (needs kappa2 > 0; alpha2 > 0 when kappa4 = 0).
     * "energy" (kappa4 > 0): alpha2 = 0, p23 = 0, p22 = kappa4 p33.  The unweighted a-row

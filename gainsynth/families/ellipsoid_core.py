@@ -7,7 +7,7 @@ that the *same* builder produces
 * exact blocks (object arrays of :class:`fractions.Fraction`), and
 * CVXPY expressions (for the SDP, through :func:`assemble_cvx`).
 
-Notation (see ``docs/theory-sound.md``): r = ||S||, s = r^(1/2), u = S/r,
+Notation (see ``docs/theory.md (Part II)``): r = ||S||, s = r^(1/2), u = S/r,
 a = u^T Z, b = u^T xi, Z_perp = (I - u u^T) Z, xi_perp = (I - u u^T) xi,
 zeta_r = (s, s^2, a).  The radial quadratic forms act on
 
@@ -191,7 +191,7 @@ def _num(v: Fraction, like):
 def radial_matrices(k):
     """A_w, A_u (3 x 4, acting on eta = (s, s^2, a, b)) of the radial split.
 
-    d/dt zeta_r (radial part) = r^(-1/2) A_w eta + A_u eta   (see theory-sound.md).
+    d/dt zeta_r (radial part) = r^(-1/2) A_w eta + A_u eta   (see theory.md (Part II)).
     """
     k1, k2, k3, k4 = k
     half = _half(k1)

@@ -4,7 +4,7 @@ With W = Z + xi and ||xi_dot|| <= L_dot the loop reads
 
     S' = -k1 S/||S||^(1/2) - k2 S + W,    W' = -k3 S/||S|| - k4 S + xi_dot.
 
-* Necessary condition (proved in docs/theory-sound.md, 'Finite time: necessity'):
+* Necessary condition (proved in docs/theory.md (Part II), 'Finite time: necessity'):
   if S(t) = 0 on [T, oo) then ||xi_dot|| <= k3 a.e. on [T, oo).  Hence for
   k3 < L_dot the admissible disturbance xi(t) = A sin(L_dot t / A) e (any A > 0)
   defeats finite-time convergence: verdict ``infeasible`` with that reason.
