@@ -10,3 +10,15 @@ def test_bounds_do_not_depend_on_call_order():
     first = {k: fam.certify(Gains(*k), d).certificate.Z_norm for k in sets}
     again = {k: fam.certify(Gains(*k), d).certificate.Z_norm for k in reversed(sets)}
     assert first == again
+
+
+def test_paper_case_gets_the_lemma1_exponential_estimate():
+    """With k2, k4 > 0 the 3-state form (alpha2 > 0) is preferred: Lemma 1 constants exist."""
+    from gainsynth.lemma1 import lemma1_envelope
+    r = EllipsoidFamily().certify(Gains(30, 1, 0.5, 0.001), Disturbance())
+    lem = r.evidence["lemma1"]
+    assert r.evidence["form"] == "3-state" and lem["available"]
+    assert lem["gamma"] == lem["beta"] == r.evidence["alpha2"] > 0
+    assert 0 < lem["alpha1"] <= lem["alpha2"]
+    # (59) from V0 = 4 decays towards beta/gamma = 1
+    assert lemma1_envelope(1e6, 4.0, lem["gamma"], lem["beta"]) < 4.0

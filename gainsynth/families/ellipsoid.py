@@ -121,7 +121,11 @@ def _sdp(form: Form, d2: Fraction, which: int = 2) -> ConicEllipsoidSDP:
 
 
 def forms_for(kappa) -> list:
-    """Structures tried for these gains, best first (theory.md §II.2b)."""
+    """Structures tried for these gains, best first (theory.md §II.2b).
+
+    With k2, k4 > 0 the 3-state form comes first: its alpha2 > 0 gives Lemma 1's exponential
+    estimate (gamma = beta = alpha2); the energy form (alpha2 = 0) is the fallback.
+    """
     k2z, k4z = kappa[1] == 0, kappa[3] == 0
     if k2z and k4z:
         return [form_for("2-state", True, True)]
@@ -129,7 +133,7 @@ def forms_for(kappa) -> list:
         return [form_for("3-state", False, True)]
     if k2z:
         return [form_for("energy", True, False)]
-    return [form_for("energy", False, False), form_for("3-state", False, False)]
+    return [form_for("3-state", False, False), form_for("energy", False, False)]
 
 
 # ============================================================================ certificate
