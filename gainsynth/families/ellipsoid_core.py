@@ -25,6 +25,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from gainsynth.verify import exact_nullspace
+
 #: Exponents (of s, a, b) of the entries of x = (1, s, s^2, a, b).
 X_EXPS_ELLIPSOID = ((0, 0, 0), (1, 0, 0), (2, 0, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1))
 #: Exponents (of s, a, d) of x = (s, s^2, a, rho) with rho = s * d (finite-time family).
@@ -109,7 +111,7 @@ def multiplier_basis(exps: tuple) -> tuple:
             coef = Fraction(1 if i == j else 2)
             rows.setdefault(m, {})[col] = rows.setdefault(m, {}).get(col, 0) + coef
     A = [[Fraction(r.get(c, 0)) for c in range(nvar)] for r in rows.values()]
-    null = _nullspace(A, nvar)
+    null = exact_nullspace(A)
     out = []
     for vec in null:
         N1, N2 = zeros(n), zeros(n)
@@ -119,36 +121,6 @@ def multiplier_basis(exps: tuple) -> tuple:
         out.append((to_array([[Fraction(v) for v in r] for r in N1]),
                     to_array([[Fraction(v) for v in r] for r in N2])))
     return tuple(out)
-
-
-def _nullspace(A: list, nvar: int) -> list:
-    """Exact rational null space of A (rows of Fractions), as a list of vectors."""
-    M = [row[:] for row in A]
-    piv_cols, r = [], 0
-    for c in range(nvar):
-        p = next((i for i in range(r, len(M)) if M[i][c] != 0), None)
-        if p is None:
-            continue
-        M[r], M[p] = M[p], M[r]
-        pv = M[r][c]
-        M[r] = [v / pv for v in M[r]]
-        for i in range(len(M)):
-            if i != r and M[i][c] != 0:
-                f = M[i][c]
-                M[i] = [a - f * b for a, b in zip(M[i], M[r])]
-        piv_cols.append(c)
-        r += 1
-        if r == len(M):
-            break
-    free = [c for c in range(nvar) if c not in piv_cols]
-    basis = []
-    for fc in free:
-        v = [Fraction(0)] * nvar
-        v[fc] = Fraction(1)
-        for i, pc in enumerate(piv_cols):
-            v[pc] = -M[i][fc]
-        basis.append(v)
-    return basis
 
 
 def multiplier_residual(N1, N2, exps: tuple) -> dict:
