@@ -238,12 +238,17 @@ def fractions_from_json(data) -> np.ndarray:
     return arr
 
 
-def exact_nullspace(M) -> list[list[Fraction]]:
-    """A basis of the null space of a rational matrix (exact Gauss-Jordan elimination)."""
-    A = [[Fraction(v) for v in row] for row in np.asarray(M, dtype=object)]
-    rows, cols = len(A), len(A[0])
+def exact_rref(M, ncols: int | None = None) -> tuple[list[list[Fraction]], list[int]]:
+    """Reduced row echelon form of a rational matrix (exact Gauss-Jordan).
+
+    Pivots are searched in the first ``ncols`` columns (all by default), so an
+    augmented matrix [G | b] can be reduced on G only.  Returns (rows, pivot columns).
+    """
+    A = [[Fraction(v) for v in row] for row in M]
+    rows = len(A)
+    cols = len(A[0]) if rows else 0
     pivots, r = [], 0
-    for c in range(cols):
+    for c in range(cols if ncols is None else ncols):
         p = next((i for i in range(r, rows) if A[i][c] != 0), None)
         if p is None:
             continue
@@ -258,6 +263,13 @@ def exact_nullspace(M) -> list[list[Fraction]]:
         r += 1
         if r == rows:
             break
+    return A, pivots
+
+
+def exact_nullspace(M) -> list[list[Fraction]]:
+    """A basis of the null space of a rational matrix (exact Gauss-Jordan elimination)."""
+    A, pivots = exact_rref(np.asarray(M, dtype=object))
+    cols = len(A[0])
     basis = []
     for free in (c for c in range(cols) if c not in pivots):
         v = [Fraction(0)] * cols

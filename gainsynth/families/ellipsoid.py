@@ -297,15 +297,7 @@ def _least_norm(A, b):
     bs = [b[i] for i in keep]
     k = len(As)
     G = [[sum(As[p][t] * As[q][t] for t in range(n)) for q in range(k)] + [bs[p]] for p in range(k)]
-    for c in range(k):                       # Gauss-Jordan on the (PD) Gram matrix
-        p = next(i for i in range(c, k) if G[i][c] != 0)
-        G[c], G[p] = G[p], G[c]
-        pv = G[c][c]
-        G[c] = [x / pv for x in G[c]]
-        for i in range(k):
-            if i != c and G[i][c] != 0:
-                f = G[i][c]
-                G[i] = [x - f * y for x, y in zip(G[i], G[c])]
+    G, _ = V.exact_rref(G, ncols=k)          # Gauss-Jordan on the (PD) Gram matrix
     y = [G[i][k] for i in range(k)]
     return [sum(As[p][t] * y[p] for p in range(k)) for t in range(n)]
 
