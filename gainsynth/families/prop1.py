@@ -230,11 +230,17 @@ class Prop1Family:
             evidence["solver_run"] = solve_prop1(data, solver=solver, reduced=reduced, witness=wit)
         sound = wit.A1v_is_zero and wit.form_identity_holds
         if sound or proof.infeasible:
-            reason = ("Proposition 1 is infeasible for every gain set: A1 is singular (its second "
-                      "block row is zero), so for v = ({}) with A1 v = 0 and rho = [v; 0; 0], "
-                      "rho^T Psi1 rho = gamma v^T P1 v > 0 for every P1 > 0, i.e. Psi1 <= 0 "
-                      "fails (checked exactly); independently, the zero diagonal blocks of "
-                      "Psi2..Psi5 force P1's (2,2) block to 0.").format(", ".join(str(x) for x in wit.v))
+            parts = []
+            if sound:
+                parts.append("A1 is singular (its second block row is zero), so for v = ({}) with "
+                             "A1 v = 0 and rho = [v; 0; 0], rho^T Psi1 rho = gamma v^T P1 v > 0 for "
+                             "every P1 > 0, i.e. Psi1 <= 0 fails (checked exactly)"
+                             .format(", ".join(str(x) for x in wit.v)))
+            if proof.infeasible:
+                parts.append("the zero diagonal blocks of Psi2..Psi5 force a diagonal entry of P1 "
+                             "to 0 (facial reduction, see `gainsynth explain prop1`)")
+            reason = ("Proposition 1 is infeasible for every gain set: "
+                      + "; independently, ".join(parts) + ".")
             return MethodResult(self.name, Verdict.INFEASIBLE, reason, evidence)
         return MethodResult(self.name, Verdict.UNKNOWN,  # pragma: no cover - proofs are general
                             "the infeasibility proof did not check for these gains", evidence)
