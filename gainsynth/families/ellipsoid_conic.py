@@ -23,9 +23,12 @@ This module never certifies anything: its output is a float candidate that
 """
 from __future__ import annotations
 
+import hashlib
 import math
+import os
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sps
@@ -123,6 +126,59 @@ def svec_index(n: int):
     return out
 
 
+# ---- on-disk cache of compiled block models (per machine; safe to delete) -------------
+def _source_digest() -> str:
+    from gainsynth.families import ellipsoid_core
+    h = hashlib.sha256()
+    for f in (__file__, ellipsoid_core.__file__):
+        try:
+            h.update(Path(f).read_bytes())
+        except OSError:
+            h.update(f.encode())
+    return h.hexdigest()
+
+
+_SOURCE_DIGEST = _source_digest()
+
+
+def cache_dir() -> Path | None:
+    """``$GAINSYNTH_CACHE_DIR`` (``off`` disables), else ``~/.cache/gainsynth``."""
+    env = os.environ.get("GAINSYNTH_CACHE_DIR")
+    if env is not None and env.strip().lower() in ("", "off", "0", "none"):
+        return None
+    return Path(env) if env else Path.home() / ".cache" / "gainsynth"
+
+
+def _cache_load(key: str):
+    d = cache_dir()
+    if d is None:
+        return None
+    f = d / f"conic-{key}.npz"
+    try:
+        with np.load(f, allow_pickle=False) as z:
+            out = []
+            for part in ("C0", "Cm", "G0", "Gm"):
+                out.append({n: z[f"{part}:{n}"] for n in BLOCKS})
+            return tuple(out)
+    except (OSError, KeyError, ValueError, EOFError):
+        return None
+
+
+def _cache_save(key: str, parts) -> None:
+    d = cache_dir()
+    if d is None:
+        return
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        arrays = {f"{name}:{n}": part[n] for name, part in zip(("C0", "Cm", "G0", "Gm"), parts)
+                  for n in BLOCKS}
+        tmp = d / f".conic-{key}.{os.getpid()}.tmp.npz"
+        np.savez(tmp, **arrays)
+        os.replace(tmp, d / f"conic-{key}.npz")     # atomic: concurrent workers are fine
+    except OSError:
+        pass
+
+
 class ConicEllipsoidSDP:
     """Compiled conic data for one (d2 scaling, structural form, Z/S level index)."""
 
@@ -159,6 +215,37 @@ class ConicEllipsoidSDP:
         return {n: np.array(bl[n][0], dtype=float) for n in BLOCKS}
 
     def _compile(self):
+        """Coefficients of the bilinear block model; loaded from the on-disk cache when valid.
+
+        A cached model is used only if it reproduces a direct evaluation at a random point
+        (the same check a fresh compile must pass), so a stale or corrupt cache file is
+        recompiled, never trusted.  Certificates are re-checked independently anyway.
+        """
+        cached = _cache_load(self._cache_key())
+        if cached is not None:
+            self.C0, self.Cm, self.G0, self.Gm = cached
+            if self._model_consistent():
+                self._layout()
+                return
+        self._compile_fresh()
+        _cache_save(self._cache_key(), (self.C0, self.Cm, self.G0, self.Gm))
+
+    def _cache_key(self) -> str:
+        h = hashlib.sha256(_SOURCE_DIGEST.encode())
+        h.update(repr((self.dz, self.form, self.which, N_THETA, self.nv, np.__version__)).encode())
+        return h.hexdigest()[:32]
+
+    def _model_consistent(self) -> bool:
+        rng = np.random.default_rng(12345)
+        th, v = rng.normal(size=N_THETA), rng.normal(size=self.nv)
+        ref = self._eval(th, v)
+        try:
+            return all(np.allclose(self._block_model(n, th, v), ref[n], rtol=1e-9, atol=1e-9)
+                       for n in BLOCKS)
+        except (KeyError, ValueError, TypeError):
+            return False
+
+    def _compile_fresh(self):
         nv, nt = self.nv, N_THETA
         z_t, z_v = np.zeros(nt), np.zeros(nv)
         f00 = self._eval(z_t, z_v)
@@ -178,13 +265,8 @@ class ConicEllipsoidSDP:
             Gm[n] = gm
         self.C0, self.Cm, self.G0, self.Gm = C0, Cm, G0, Gm
         # consistency check of the bilinear model at a random point
-        rng = np.random.default_rng(12345)
-        th, v = rng.normal(size=nt), rng.normal(size=nv)
-        ref = self._eval(th, v)
-        for n in BLOCKS:
-            mod = self._block_model(n, th, v)
-            if not np.allclose(mod, ref[n], rtol=1e-9, atol=1e-9):
-                raise AssertionError(f"block {n} is not bilinear in (theta, v)")
+        if not self._model_consistent():
+            raise AssertionError("a block is not bilinear in (theta, v)")
         self._layout()
 
     def _block_coeffs(self, n, theta):
