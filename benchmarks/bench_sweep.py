@@ -111,6 +111,9 @@ def naive_loop(spec: GridSpec, tmp: Path) -> dict:
     pts = list(spec.points())
     _warm(list(spec.methods), spec.require, spec.options)      # symbolic proofs etc. stay cached
     per = {m: [] for m in spec.methods}
+    # the naive baseline compiles every point afresh: no on-disk compile cache either
+    _saved_cache = os.environ.get("GAINSYNTH_CACHE_DIR")
+    os.environ["GAINSYNTH_CACHE_DIR"] = "off"
     t0 = time.perf_counter()
     dropped: set = set()
     for p in pts:
@@ -122,7 +125,11 @@ def naive_loop(spec: GridSpec, tmp: Path) -> dict:
             certify(g, d, methods=(m,), require=m, options=spec.options)
             per[m].append(time.perf_counter() - t)
     dt = time.perf_counter() - t0
-    return {"label": "naive loop", "desc": "1 process, problems rebuilt per point (dropped: "
+    if _saved_cache is None:
+        os.environ.pop("GAINSYNTH_CACHE_DIR", None)
+    else:
+        os.environ["GAINSYNTH_CACHE_DIR"] = _saved_cache
+    return {"label": "naive loop", "desc": "1 process, problems rebuilt per point, disk cache off (dropped: "
             + (", ".join(sorted(dropped)) or "nothing cached") + ")", "rate": len(pts) / dt, "seconds": dt,
             "startup": 0.0, "end_to_end_rate": len(pts) / dt,
             "breakdown": {m.replace("-", "_"): {"seconds": statistics.fmean(v)} for m, v in per.items()}}
