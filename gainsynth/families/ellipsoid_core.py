@@ -180,18 +180,30 @@ def _half(like):
     return Fraction(1, 2) if isinstance(like, Fraction) else 0.5
 
 
-def _radial_form(P, A, alpha, tau0, tau1, L2):
-    """x^T Q x = 2 zeta_r^T P A eta + alpha (zeta_r^T P zeta_r - 1)
-                 + tau0 (L2 - b^2) + tau1 s^2 (L2 - b^2)        on x = (1, s, s^2, a, b, s b)."""
-    n = len(X_EXPS_ELLIPSOID)
-    Q = zeros(n)
+def _twice_PA(P, A) -> list:
+    """2 P A for P 3x3 and A 3x4 (lists), skipping exact zeros of A so Fractions stay exact."""
+    out = []
     for i in range(3):
+        row = []
         for j in range(4):
             g = 0
             for m in range(3):
                 if not _is_zero(A[m][j]):
                     g = g + P[i][m] * A[m][j]
-            Q[1 + i][1 + j] = Q[1 + i][1 + j] + 2 * g
+            row.append(2 * g)
+        out.append(row)
+    return out
+
+
+def _radial_form(P, A, alpha, tau0, tau1, L2):
+    """x^T Q x = 2 zeta_r^T P A eta + alpha (zeta_r^T P zeta_r - 1)
+                 + tau0 (L2 - b^2) + tau1 s^2 (L2 - b^2)        on x = (1, s, s^2, a, b, s b)."""
+    n = len(X_EXPS_ELLIPSOID)
+    Q = zeros(n)
+    PA = _twice_PA(P, A)
+    for i in range(3):
+        for j in range(4):
+            Q[1 + i][1 + j] = Q[1 + i][1 + j] + PA[i][j]
     Q = _sym(Q)
     for i in range(3):
         for j in range(3):
@@ -269,13 +281,10 @@ def finite_time_forms(k, Ldot2, P, tau, eps):
           [0, -k4, 0, 0]]
     Qw, Qu = zeros(4), zeros(4)
     for Q, A in ((Qw, Aw), (Qu, Au)):
+        PA = _twice_PA(P, A)
         for i in range(3):
             for j in range(4):
-                g = 0
-                for m in range(3):
-                    if not _is_zero(A[m][j]):
-                        g = g + P[i][m] * A[m][j]
-                Q[i][j] = Q[i][j] + 2 * g
+                Q[i][j] = Q[i][j] + PA[i][j]
     Qw, Qu = _sym(Qw), _sym(Qu)
     Qw[0][0] = Qw[0][0] + eps + tau * Ldot2
     Qw[1][1] = Qw[1][1] + eps
