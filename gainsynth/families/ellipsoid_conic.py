@@ -33,6 +33,8 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sps
 
+from gainsynth._paths import cache_dir
+
 from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
                                               multiplier_basis)
 
@@ -139,14 +141,6 @@ def _source_digest() -> str:
 
 
 _SOURCE_DIGEST = _source_digest()
-
-
-def cache_dir() -> Path | None:
-    """``$GAINSYNTH_CACHE_DIR`` (``off`` disables), else ``~/.cache/gainsynth``."""
-    env = os.environ.get("GAINSYNTH_CACHE_DIR")
-    if env is not None and env.strip().lower() in ("", "off", "0", "none"):
-        return None
-    return Path(env) if env else Path.home() / ".cache" / "gainsynth"
 
 
 def _cache_load(key: str):
