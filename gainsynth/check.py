@@ -182,7 +182,7 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
         field and line).
     """
     from gainsynth.certify import resolve_methods
-    from gainsynth.sweep import read_toml
+    from gainsynth._toml import read_toml
 
     path = Path(path)
     data, text = read_toml(path)
@@ -306,7 +306,7 @@ def check_gainset(spec: GainSetSpec, *, min_margin: float | None = None) -> Gain
     together: the stricter one wins.
     """
     from gainsynth.certify import certify
-    from gainsynth.sweep import key_numbers
+    from gainsynth.sweep.evidence import key_numbers
 
     res = GainSetResult(spec)
     t0 = time.perf_counter()

@@ -3,7 +3,11 @@
 ``process``
     A :class:`~concurrent.futures.ProcessPoolExecutor` of long-lived worker
     processes (``spawn`` start method, so it is safe from threaded parents).
-    Every worker keeps its interpreter for the whole sweep, so the families'
+    Workers ignore SIGINT (the parent decides when to stop and terminates
+    them, :func:`stop_workers`) and exit by themselves when the parent dies
+    (a watchdog thread polls ``os.getppid()``), so no worker, and hence no
+    multiprocessing resource tracker, outlives a killed sweep.  Every
+    worker keeps its interpreter for the whole sweep, so the families'
     per-process caches (compiled, parametrised CVXPY problems, symbolic
     proofs) are built once per worker, not once per point.
 ``dask``
@@ -20,13 +24,53 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
-from typing import Iterator
+from typing import Any
 
 from gainsynth.errors import BadInputError
 
+__all__ = ["EXECUTOR_KINDS", "InlineExecutor", "check_executor_args", "default_workers", "open_executor",
+           "stop_workers"]
+
 #: Executor kinds accepted by :func:`open_executor`.
 EXECUTOR_KINDS = ("process", "dask", "inline")
+#: How often a worker checks that its parent is still alive (seconds).
+WATCHDOG_PERIOD = 0.5
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        if os.getppid() != parent:
+            os._exit(1)                  # orphaned: the sweep is gone, nobody will read our results
+        time.sleep(WATCHDOG_PERIOD)
+
+
+def _worker_init(parent: int) -> None:
+    """Process-pool worker set-up: ignore SIGINT, exit when ``parent`` is gone."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(parent,), name="gainsynth-parent-watchdog",
+                     daemon=True).start()
+
+
+def stop_workers(ex: Executor) -> None:
+    """Stop ``ex``'s running tasks now (a sweep that was told to stop).
+
+    A :class:`~concurrent.futures.ProcessPoolExecutor`'s worker processes are
+    terminated (their running tasks are lost; their points are recomputed on
+    resume); other executors are left to their ``shutdown``.
+    """
+    if isinstance(ex, ProcessPoolExecutor):
+        terminate = getattr(ex, "terminate_workers", None)       # Python >= 3.14
+        if terminate is not None:
+            terminate()
+            return
+        for proc in list(getattr(ex, "_processes", {}).values()):
+            with contextlib.suppress(OSError, ValueError, AttributeError):
+                proc.terminate()
 
 
 def default_workers() -> int:
@@ -44,7 +88,7 @@ class InlineExecutor(Executor):
     def __init__(self) -> None:
         self._shutdown = False
 
-    def submit(self, fn, /, *args, **kwargs) -> Future:
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
         if self._shutdown:
             raise RuntimeError("cannot submit after shutdown")
         fut: Future = Future()
@@ -84,7 +128,7 @@ def check_executor_args(kind: str = "process", workers: int | None = None,
 
 @contextlib.contextmanager
 def open_executor(kind: str = "process", workers: int | None = None,
-                  scheduler: str | None = None) -> Iterator[tuple[Executor, str]]:
+                  scheduler: str | None = None) -> Iterator[tuple[Executor, str, int]]:
     """Open an executor; yields ``(executor, description, slots)`` and shuts it down on exit.
 
     ``slots`` is the number of tasks that can run at once (worker processes,
@@ -118,11 +162,15 @@ def open_executor(kind: str = "process", workers: int | None = None,
         return
 
     if kind == "process":
-        ex = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+        pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_worker_init, initargs=(os.getpid(),))
         try:
-            yield ex, f"{n} local worker process{'es' if n != 1 else ''}", n
+            yield pool, f"{n} local worker process{'es' if n != 1 else ''}", n
+        except BaseException:
+            stop_workers(pool)            # an error or a second Ctrl-C: do not wait for running tasks
+            raise
         finally:
-            ex.shutdown(wait=True, cancel_futures=True)
+            pool.shutdown(wait=True, cancel_futures=True)
         return
 
     try:

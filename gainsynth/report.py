@@ -9,7 +9,7 @@ torn last line is ignored, nothing is modified) and writes
     the same content, with the PNGs next to it in ``OUT/``;
 ``results.csv``
     one row per computed point: its gains, disturbance and every method's
-    verdict and key numbers;
+    re-derived verdict, stored (claimed) verdict and key numbers;
 ``region_<a>_<b>.png`` / ``bounds_<a>_<b>.png``
     for every pair of swept quantities: the verdict of every method, and the
     certified ||S|| and ||Z|| bounds (for methods that report them).
@@ -18,7 +18,13 @@ With more than two swept quantities each heatmap is a *projection*: a cell
 shows the best outcome over the quantities not on its axes (certified if
 some value of them certifies; the smallest certified bound), unless
 ``slice_at`` fixes those quantities, in which case the grid value nearest to
-the requested one is used.  Every figure says which.
+the requested one is used.  Every figure says which, and names the fixed
+gains and disturbance bounds in its subtitle.
+
+Evidence decides, never a label: every verdict shown is re-derived from the
+row's stored certificate data by :func:`gainsynth.sweep.evidence.row_verdicts`;
+a row whose stored verdict its evidence does not support is drawn and listed
+as *contradicted* (a failure), never believed.
 """
 from __future__ import annotations
 
@@ -29,30 +35,42 @@ import io
 import itertools
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
+from gainsynth._io import atomic_write
 from gainsynth.errors import BadInputError
-from gainsynth.sweep import (DIMENSIONS, GAIN_NAMES, RESULTS_FILE, SPEC_FILE, Axis, GridSpec,
-                             load_results)
+from gainsynth.sweep import DIMENSIONS, GAIN_NAMES, RESULTS_FILE, SPEC_FILE, Axis, GridSpec, load_results
+from gainsynth.sweep.evidence import RowVerdict, row_passed, row_verdicts
 
-#: Verdict -> (code, colour, label).  Codes order "best": certified > unknown > error > infeasible.
+__all__ = ["BOUND_FIELDS", "VERDICT_STYLE", "Grid", "ReportFiles", "best_gain_sets", "bound_methods",
+           "bounds_figure", "build_report", "contradictions", "line_figures", "load_sweep", "parse_slice",
+           "region_figure", "verdict_summary", "write_csv"]
+
+#: Verdict -> (code, colour, label).  Codes order "best":
+#: certified > unknown > error > contradicted > infeasible.
 VERDICT_STYLE = {
     "missing": (0, "#f0f0f0", "not computed"),
     "infeasible": (1, "#d7301f", "infeasible"),
-    "error": (2, "#6a51a3", "error"),
-    "unknown": (3, "#fdbb2d", "unknown"),
-    "certified": (4, "#1a9850", "certified"),
+    "contradicted": (2, "#111111", "contradicted by its evidence"),
+    "error": (3, "#6a51a3", "error"),
+    "unknown": (4, "#fdbb2d", "unknown"),
+    "certified": (5, "#1a9850", "certified"),
 }
 _CODE_TO_VERDICT = {v[0]: k for k, v in VERDICT_STYLE.items()}
 #: Bound fields drawn as heatmaps, with their labels.
 BOUND_FIELDS = (("S_norm", "certified bound on ‖S‖"), ("Z_norm", "certified bound on ‖Z‖"))
 LABELS = {"k1": "k₁", "k2": "k₂", "k3": "k₃", "k4": "k₄", "L": "L (‖ξ‖ ≤ L)", "L_dot": "L̇ (‖ξ̇‖ ≤ L̇)"}
-#: Cells annotated with their values when the grid is at most this many cells per side.
+#: Tick labels for every grid value when an axis has at most this many values.
 _ANNOTATE_MAX = 12
+#: Font sizes (pt) tried for the numbers inside heatmap cells, largest first.
+_CELL_FONTS = (8.0, 7.0, 6.0)
+#: In-memory key of a record's re-derived verdicts (never written).
+_CHECKED = "_rederived"
 
 
 @dataclass
@@ -66,6 +84,10 @@ class ReportFiles:
     n_records: int = 0
     n_points: int = 0
     projection: str = ""
+    #: (key, method, stored verdict, re-derived verdict, detail) of every contradicted verdict
+    contradicted: list[tuple[str, str, str, str, str]] = field(default_factory=list)
+    #: rows whose required method's evidence proves certified
+    passed: int = 0
 
 
 # ----------------------------------------------------------------------------- loading
@@ -95,8 +117,23 @@ def _method_key(m: str) -> str:
     return m.replace("-", "_")
 
 
+def checked(rec: dict) -> dict[str, RowVerdict]:
+    """The record's verdicts re-derived from its evidence (computed once, kept in memory)."""
+    c = rec.get(_CHECKED)
+    if c is None:
+        c = rec[_CHECKED] = row_verdicts(rec)
+    return c
+
+
 def _verdict(rec: dict, method: str) -> str:
-    return rec.get("methods", {}).get(_method_key(method), {}).get("verdict", "missing")
+    """The verdict shown for ``method``: re-derived from evidence, or ``contradicted``."""
+    v = checked(rec).get(_method_key(method))
+    return "missing" if v is None else v.shown
+
+
+def contradictions(records: Sequence[dict]) -> list[tuple[dict, RowVerdict]]:
+    """Every (record, method verdict) whose stored verdict its evidence does not support."""
+    return [(r, v) for r in records for v in checked(r).values() if v.contradicted]
 
 
 def _number(rec: dict, method: str, name: str) -> float:
@@ -268,6 +305,54 @@ def _figure(ncols: int, height: float = 4.2):
     return fig, axes
 
 
+#: Mathtext names of the quantities, for figure subtitles.
+_MATH = {"k1": "$k_1$", "k2": "$k_2$", "k3": "$k_3$", "k4": "$k_4$", "L": "$L$", "L_dot": r"$\dot{L}$"}
+
+
+def fixed_text(spec: GridSpec) -> str:
+    """``fixed: k2 = 1, k4 = 0.001, L = 0.606, L̇ = 2.12`` (mathtext) for a figure subtitle."""
+    parts = [f"{_MATH[a.name]} = {a.values[0]:.4g}" for a in spec.axes if not a.swept]
+    return ("fixed: " + ", ".join(parts)) if parts else "nothing fixed"
+
+
+def _suptitle(fig, title: str, spec: GridSpec, proj: str = "") -> None:
+    lines = [title, fixed_text(spec)] + ([f"({proj})"] if proj else [])
+    fig.suptitle("\n".join(lines), fontsize=11)
+
+
+def annotate_cells(fig, ax, xa: Axis, ya: Axis, vals: np.ndarray, norm) -> float | None:
+    """Write each finite value of ``vals`` inside its cell, only where the numbers fit.
+
+    The largest font of :data:`_CELL_FONTS` whose longest label fits the
+    smallest cell (as drawn, after layout) is used; when none fits, nothing is
+    written and the colour bar alone gives the values.
+
+    Returns
+    -------
+    float or None
+        The font size used, or None when the numbers do not fit.
+    """
+    labels = {(i, j): f"{v:.3g}" for (i, j), v in np.ndenumerate(vals) if np.isfinite(v)}
+    if not labels:
+        return None
+    fig.draw_without_rendering()                  # final layout: the cells' size on the page
+    ex, ey = _edges(xa), _edges(ya)
+    px = ax.transData.transform(np.column_stack([ex, np.full(ex.shape, ey[0])]))[:, 0]
+    py = ax.transData.transform(np.column_stack([np.full(ey.shape, ex[0]), ey]))[:, 1]
+    cell_w, cell_h = float(np.min(np.abs(np.diff(px)))), float(np.min(np.abs(np.diff(py))))
+    longest = max(len(t) for t in labels.values())
+    px_per_pt = fig.dpi / 72
+    size = next((f for f in _CELL_FONTS
+                 if 0.64 * f * px_per_pt * longest + 4 <= cell_w and 1.25 * f * px_per_pt + 2 <= cell_h), None)
+    if size is None:
+        return None
+    for (i, j), text in labels.items():
+        dark = norm(vals[i, j]) > 0.55
+        ax.text(xa.values[i], ya.values[j], text, ha="center", va="center", fontsize=size,
+                color="white" if dark else "black")
+    return size
+
+
 def _png(fig) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
@@ -286,7 +371,7 @@ def region_figure(grid: Grid, pair: tuple[int, int], slice_at: dict[str, float])
     cmap = ListedColormap([c for _, c, _ in order])
     norm = BoundaryNorm(np.arange(-0.5, len(order) + 0.5), cmap.N)
     seen: set[int] = set()
-    for ax, m in zip(axes, methods):
+    for ax, m in zip(axes, methods, strict=True):
         codes = grid.project(grid.verdict_codes(m), pair, slice_at, "max")   # shape (nx, ny)
         seen.update(np.unique(codes).tolist())
         ax.pcolormesh(_edges(xa), _edges(ya), codes.T, cmap=cmap, norm=norm, edgecolors="white", linewidth=0.5)
@@ -295,47 +380,43 @@ def region_figure(grid: Grid, pair: tuple[int, int], slice_at: dict[str, float])
         ax.set_title(f"{m}: {n_cert}/{codes.size} cells certified", fontsize=10)
     handles = [Patch(facecolor=c, edgecolor="#999999", label=lab) for code, c, lab in order if code in seen]
     fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), frameon=False)
-    proj = grid.projection_text(pair, slice_at)
-    fig.suptitle(f"Verdicts over {xa.name} × {ya.name}" + (f"\n({proj})" if proj else ""), fontsize=11)
+    _suptitle(fig, f"Verdicts over {xa.name} × {ya.name}", grid.spec, grid.projection_text(pair, slice_at))
     return fig
 
 
 def bounds_figure(grid: Grid, method: str, pair: tuple[int, int], slice_at: dict[str, float]):
     """Certified ||S|| and ||Z|| bounds of ``method`` over the swept pair (log colour scale)."""
     from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.patches import Rectangle
 
     xa, ya = grid.axes[pair[0]], grid.axes[pair[1]]
     fields = [(f, lab) for f, lab in BOUND_FIELDS if np.isfinite(grid.numbers(method, f)).any()]
     fig, axes = _figure(len(fields))
-    for ax, (f, lab) in zip(axes, fields):
+    meshes = []
+    for ax, (f, lab) in zip(axes, fields, strict=False):
         vals = grid.project(grid.numbers(method, f), pair, slice_at, "min")
         ax.set_facecolor("#d9d9d9")
         finite = vals[np.isfinite(vals)]
         positive = finite[finite > 0]
         if positive.size and positive.size == finite.size and positive.max() / positive.min() > 10:
-            norm = LogNorm(positive.min(), positive.max())
+            norm: Normalize = LogNorm(positive.min(), positive.max())
         else:
             norm = Normalize(finite.min(), finite.max() if finite.max() > finite.min() else finite.min() + 1)
         mesh = ax.pcolormesh(_edges(xa), _edges(ya), np.ma.masked_invalid(vals).T, cmap="viridis_r",
                              norm=norm, edgecolors="white", linewidth=0.5)
         fig.colorbar(mesh, ax=ax, label=lab + (" (log)" if isinstance(norm, LogNorm) else ""))
         _setup_axes(ax, xa, ya)
-        if vals.shape[0] <= _ANNOTATE_MAX and vals.shape[1] <= _ANNOTATE_MAX:
-            for (i, j), v in np.ndenumerate(vals):
-                if np.isfinite(v):
-                    dark = norm(v) > 0.55
-                    ax.text(xa.values[i], ya.values[j], f"{v:.3g}", ha="center", va="center", fontsize=7,
-                            color="white" if dark else "black")
         if finite.size:
             i, j = np.unravel_index(np.nanargmin(np.where(np.isfinite(vals), vals, np.inf)), vals.shape)
-            from matplotlib.patches import Rectangle
             ex, ey = _edges(xa), _edges(ya)
             ax.add_patch(Rectangle((ex[i], ey[j]), ex[i + 1] - ex[i], ey[j + 1] - ey[j], fill=False,
                                    edgecolor="red", linewidth=2.5, zorder=5))
         ax.set_title(f"{method}: {lab}\n(grey: not certified)", fontsize=10)
-    proj = grid.projection_text(pair, slice_at, "smallest bound")
-    fig.suptitle(f"Certified bounds over {xa.name} × {ya.name}" + (f"\n({proj})" if proj else ""),
-                 fontsize=11)
+        meshes.append((ax, vals, norm))
+    _suptitle(fig, f"Certified bounds over {xa.name} × {ya.name}", grid.spec,
+              grid.projection_text(pair, slice_at, "smallest bound"))
+    for ax, vals, norm in meshes:
+        annotate_cells(fig, ax, xa, ya, vals, norm)
     return fig
 
 
@@ -349,7 +430,7 @@ def line_figures(grid: Grid, slice_at: dict[str, float], bound_ms: list[str]):
     order = sorted(VERDICT_STYLE.values())
     cmap = ListedColormap([c for _, c, _ in order])
     norm = BoundaryNorm(np.arange(-0.5, len(order) + 0.5), cmap.N)
-    fig, (ax,) = _figure(1, height=1.4 + 0.45 * len(methods))
+    fig, (ax,) = _figure(1, height=1.8 + 0.45 * len(methods))
     codes = np.array([grid.verdict_codes(m) for m in methods])
     ax.pcolormesh(_edges(xa), np.arange(len(methods) + 1), codes, cmap=cmap, norm=norm,
                   edgecolors="white", linewidth=0.5)
@@ -361,7 +442,7 @@ def line_figures(grid: Grid, slice_at: dict[str, float], bound_ms: list[str]):
     seen = set(np.unique(codes).tolist())
     fig.legend(handles=[Patch(facecolor=c, edgecolor="#999999", label=lab) for code, c, lab in order if code in seen],
                loc="outside lower center", ncols=5, frameon=False)
-    fig.suptitle(f"Verdicts along {xa.name}", fontsize=11)
+    _suptitle(fig, f"Verdicts along {xa.name}", grid.spec, grid.projection_text((0,), slice_at))
     figs = [("region_" + xa.name, fig)]
     for m in bound_ms:
         fig2, (ax2,) = _figure(1)
@@ -376,7 +457,7 @@ def line_figures(grid: Grid, slice_at: dict[str, float], bound_ms: list[str]):
         ax2.set_ylabel("certified bound (log); gaps: not certified")
         ax2.legend()
         ax2.grid(True, which="both", alpha=0.3)
-        fig2.suptitle(f"{m}: certified bounds along {xa.name}", fontsize=11)
+        _suptitle(fig2, f"{m}: certified bounds along {xa.name}", grid.spec)
         figs.append((f"bounds_{_safe(m)}_{xa.name}", fig2))
     return figs
 
@@ -387,10 +468,10 @@ def _safe(name: str) -> str:
 
 # ----------------------------------------------------------------------------- tables
 def verdict_summary(spec: GridSpec, records: Sequence[dict]) -> list[dict]:
-    """Per method: counts of each verdict and of points not computed yet."""
+    """Per method: counts of each re-derived verdict, of contradicted rows and of points not computed yet."""
     rows = []
     for m in spec.methods:
-        counts = {v: 0 for v in ("certified", "infeasible", "unknown", "error")}
+        counts = {v: 0 for v in ("certified", "infeasible", "unknown", "error", "contradicted")}
         secs = []
         for r in records:
             v = _verdict(r, m)
@@ -443,27 +524,38 @@ def best_gain_sets(spec: GridSpec, records: Sequence[dict], n: int = 10) -> tupl
 
 
 def write_csv(path: Path, spec: GridSpec, records: Sequence[dict]) -> None:
-    """``results.csv``: index, key, the six quantities, then ``method.field`` columns."""
+    """``results.csv``: index, key, the six quantities, ``passed``, then ``method.field`` columns.
+
+    ``passed`` and ``method.verdict`` are re-derived from the evidence
+    (``contradicted`` when the stored verdict is not supported);
+    ``method.claimed`` is the stored verdict and ``method.evidence`` what the
+    re-check found.  The certificate data itself stays in ``results.jsonl``.
+    """
     fields_by_method: dict[str, list[str]] = {}
     for m in spec.methods:
-        seen: list[str] = ["verdict"]
+        seen: list[str] = ["verdict", "claimed", "evidence"]
         for r in records:
             for k in r.get("methods", {}).get(_method_key(m), {}):
-                if k not in seen and k != "reason":
+                if k not in seen and k not in ("reason", "certificate"):
                     seen.append(k)
         seen.append("reason")
         fields_by_method[m] = seen
     header = ["index", "key", *DIMENSIONS, "passed"] + [f"{m}.{f}" for m in spec.methods for f in fields_by_method[m]]
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for r in records:
-            vals = {**r["gains"], **r["disturbance"]}
-            row = [r["index"], r["key"], *(vals[d] for d in DIMENSIONS), r.get("passed")]
-            for m in spec.methods:
-                entry = r.get("methods", {}).get(_method_key(m), {})
-                row += ["" if entry.get(f) is None else entry.get(f) for f in fields_by_method[m]]
-            w.writerow(row)
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(header)
+    for r in records:
+        vals = {**r["gains"], **r["disturbance"]}
+        row = [r["index"], r["key"], *(vals[d] for d in DIMENSIONS), row_passed(r, spec.require, checked(r))]
+        for m in spec.methods:
+            entry = dict(r.get("methods", {}).get(_method_key(m), {}))
+            v = checked(r).get(_method_key(m))
+            entry["claimed"] = entry.get("verdict")
+            entry["verdict"] = "missing" if v is None else v.shown
+            entry["evidence"] = "" if v is None else v.detail
+            row += ["" if entry.get(f) is None else entry.get(f) for f in fields_by_method[m]]
+        w.writerow(row)
+    atomic_write(path, buf.getvalue())
 
 
 def _fmt(v: Any) -> str:
@@ -526,9 +618,7 @@ def _build(out: Path, spec: GridSpec, records: list[dict], sl: dict[str, float],
             figures.append((stem, stem.replace("_", " "), _png(fig)))
     fig_paths = []
     for stem, _, png in figures:
-        p = out / f"{stem}.png"
-        p.write_bytes(png)
-        fig_paths.append(p)
+        fig_paths.append(atomic_write(out / f"{stem}.png", png, fsync=False))
 
     csv_path = out / "results.csv"
     write_csv(csv_path, spec, records)
@@ -543,9 +633,11 @@ def _build(out: Path, spec: GridSpec, records: list[dict], sl: dict[str, float],
         projection = ""
     sections = _sections(spec, records, summary, best_method, best, projection)
     md_path, html_path = out / "report.md", out / "report.html"
-    md_path.write_text(_markdown(sections, figures), encoding="utf-8")
-    html_path.write_text(_html(sections, figures), encoding="utf-8")
-    return ReportFiles(html_path, md_path, csv_path, fig_paths, len(records), spec.n_points, projection)
+    atomic_write(md_path, _markdown(sections, figures))
+    atomic_write(html_path, _html(sections, figures))
+    return ReportFiles(html_path, md_path, csv_path, fig_paths, len(records), spec.n_points, projection,
+                       [(r["key"], v.method, v.claimed, v.verdict, v.detail) for r, v in contradictions(records)],
+                       sum(row_passed(r, spec.require, checked(r)) for r in records))
 
 
 def _sections(spec, records, summary, best_method, best, projection) -> dict:
@@ -555,7 +647,8 @@ def _sections(spec, records, summary, best_method, best, projection) -> dict:
                   f"{a.values[0]:.4g} … {a.values[-1]:.4g}"] for a in swept]
     fixed_txt = ", ".join(f"{a.name} = {a.values[0]:.6g}" for a in fixed)
     summary_rows = [[r["method"], str(r["certified"]), str(r["infeasible"]), str(r["unknown"]), str(r["error"]),
-                     str(r["not computed"]), _fmt(r["mean seconds"])] for r in summary]
+                     str(r["not computed"]), str(r["contradicted"]), _fmt(r["mean seconds"])] for r in summary]
+    bad = [[str(r["index"]), r["key"], v.method, v.claimed, v.verdict, v.detail] for r, v in contradictions(records)]
     best_cols = list(best[0].keys()) if best else []
     best_rows = [[str(i + 1)] + [_fmt(row.get(c)) for c in best_cols] for i, row in enumerate(best)]
     return {
@@ -563,13 +656,16 @@ def _sections(spec, records, summary, best_method, best, projection) -> dict:
         "intro": (f"{len(records)} of {spec.n_points} grid points computed; methods: {', '.join(spec.methods)} "
                   f"(required: {spec.require}).  Fixed: {fixed_txt or 'nothing'}."),
         "grid": (["quantity", "range", "kind", "points", "values"], grid_rows),
-        "summary": (["method", "certified", "infeasible", "unknown", "error", "not computed", "mean s/point"],
-                    summary_rows),
+        "summary": (["method", "certified", "infeasible", "unknown", "error", "not computed",
+                     "contradicted", "mean s/point"], summary_rows),
+        "contradicted": (["index", "key", "method", "stored verdict", "evidence proves", "re-check"], bad),
         "best_method": best_method,
         "best": (["#"] + best_cols, best_rows),
         "projection": projection,
-        "legend": ("Colours: green = certified, red = infeasible (proved), yellow = unknown (no verdict, e.g. "
-                   "solver inaccurate), purple = error, light grey = not computed yet.  Bound heatmaps: darker = "
+        "legend": ("Every verdict is re-derived from the certificate data stored in its row, never read off "
+                   "the stored label.  Colours: green = certified, red = infeasible, yellow = unknown (no verdict, "
+                   "e.g. solver inaccurate), purple = error, black = stored verdict contradicted by its evidence, "
+                   "light grey = not computed yet.  Bound heatmaps: darker = "
                    "larger bound, grey = not certified, red outline = smallest bound."),
     }
 
@@ -583,8 +679,11 @@ def _md_table(header: list[str], rows: list[list[str]]) -> str:
 
 
 def _markdown(s: dict, figures) -> str:
-    parts = [f"# {s['title']}\n\n", s["intro"] + "\n\n", "## Grid\n\n", _md_table(*s["grid"]),
-             "\n## Verdicts per method\n\n", _md_table(*s["summary"])]
+    parts = [f"# {s['title']}\n\n", s["intro"] + "\n\n"]
+    if s["contradicted"][1]:
+        parts += [f"## FAILURE: {len(s['contradicted'][1])} stored verdicts contradicted by their evidence\n\n",
+                  _md_table(*s["contradicted"]), "\n"]
+    parts += ["## Grid\n\n", _md_table(*s["grid"]), "\n## Verdicts per method\n\n", _md_table(*s["summary"])]
     parts.append("\n## Best gain sets\n\n")
     if s["best_method"]:
         parts.append(f"Certified by `{s['best_method']}`, smallest ‖S‖ bound first.\n\n")
@@ -606,7 +705,8 @@ def _markdown(s: dict, figures) -> str:
 _CSS = ("body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}"
         "table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:3px 8px;"
         "text-align:right}th{background:#f4f4f4}td:first-child,th:first-child{text-align:left}"
-        "img{max-width:100%;border:1px solid #eee}figure{margin:1.5em 0}figcaption{font-size:.9em;color:#555}")
+        ".failure{color:#b00020}img{max-width:100%;border:1px solid #eee}figure{margin:1.5em 0}"
+        "figcaption{font-size:.9em;color:#555}")
 
 
 def _html_table(header: list[str], rows: list[list[str]]) -> str:
@@ -620,8 +720,11 @@ def _html_table(header: list[str], rows: list[list[str]]) -> str:
 def _html(s: dict, figures) -> str:
     e = html.escape
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{e(s['title'])}</title>"
-             f"<style>{_CSS}</style></head><body>", f"<h1>{e(s['title'])}</h1><p>{e(s['intro'])}</p>",
-             "<h2>Grid</h2>", _html_table(*s["grid"]), "<h2>Verdicts per method</h2>", _html_table(*s["summary"]),
+             f"<style>{_CSS}</style></head><body>", f"<h1>{e(s['title'])}</h1><p>{e(s['intro'])}</p>"]
+    if s["contradicted"][1]:
+        parts += [f"<h2 class='failure'>FAILURE: {len(s['contradicted'][1])} stored verdicts contradicted by "
+                  "their evidence</h2>", _html_table(*s["contradicted"])]
+    parts += ["<h2>Grid</h2>", _html_table(*s["grid"]), "<h2>Verdicts per method</h2>", _html_table(*s["summary"]),
              "<h2>Best gain sets</h2>"]
     if s["best_method"]:
         parts.append(f"<p>Certified by <code>{e(s['best_method'])}</code>, smallest ‖S‖ bound first.</p>")
@@ -634,7 +737,7 @@ def _html(s: dict, figures) -> str:
     parts.append(f"<p>{e(s['legend'])}</p>")
     if not figures:
         parts.append("<p>No quantity is swept: no figures.</p>")
-    for stem, caption, png in figures:
+    for _stem, caption, png in figures:
         b64 = base64.b64encode(png).decode("ascii")
         parts.append(f"<figure><img alt='{e(caption)}' src='data:image/png;base64,{b64}'>"
                      f"<figcaption>{e(caption)}</figcaption></figure>")

@@ -30,6 +30,8 @@ class FakeFamily:
     """
 
     name = "fake"
+    #: the verdict each kind of certificate data proves (read by gainsynth.sweep.evidence)
+    data_verdicts = {"fake-certificate": "certified"}
 
     def certify(self, gains, disturbance, **options):
         time.sleep(float(options.get("fake_sleep", 0.0)))
@@ -44,6 +46,20 @@ class FakeFamily:
         if margin > 0:
             return MethodResult("fake", Verdict.UNKNOWN, "fake: inaccurate", {})
         return MethodResult("fake", Verdict.INFEASIBLE, "fake: no certificate", {})
+
+    def certificate_data(self, result, gains, disturbance):
+        """Re-checkable data of a certified verdict: the gains and L it was computed for."""
+        if result.verdict is not Verdict.CERTIFIED:
+            return None
+        k1, _k2, k3, _k4 = gains.as_tuple()
+        return {"kind": "fake-certificate", "k1": k1, "k3": k3, "L": disturbance.L}
+
+    def verify_data(self, data, gains, disturbance, claimed=None):
+        k1, _k2, k3, _k4 = gains.as_tuple()
+        if (data["k1"], data["k3"]) != (k1, k3) or data["L"] < disturbance.L:
+            return False, "the data is for other gains or a smaller L"
+        margin = k1 * k3 - 4 * disturbance.L
+        return margin > 0.5, f"margin k1 k3 - 4 L = {margin:.4g}"
 
     def explain(self, gains, disturbance, **_):
         return "fake"

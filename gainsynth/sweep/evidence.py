@@ -1,0 +1,282 @@
+"""Evidence decides, never a label: certify a point, store its evidence, re-derive verdicts.
+
+A sweep row's ``verdict`` is only a claim.  Each row also stores, per method,
+the re-checkable certificate data that :func:`gainsynth.certfile.certificate_payload`
+builds (the family's ``certificate_data(result, gains, disturbance)``), and
+:func:`row_verdicts` re-derives every method's verdict from that data alone,
+with no solver.  ``gainsynth report`` and the sweep's own summary read
+verdicts only through :func:`row_verdicts`.
+
+Rules of :func:`row_verdicts` (per method of a row):
+
+* stored data present: the verdict is what the data proves when re-checked
+  (:func:`rederive`); a failed re-check proves nothing (``unknown``);
+* no data and the claim is ``certified``: nothing backs it (``unknown``);
+* no data and the claim is ``infeasible`` or ``unknown``: the claim stands
+  but is marked not re-checked (a negative claim never passes a point);
+* ``error``: the method raised; nothing to re-check.
+
+A row whose stored verdict differs from the re-derived one is *contradicted*
+and shown as a failure.
+
+This module is also the one place the sweep and ``gainsynth check`` call
+:func:`gainsynth.certify.certify` (:func:`certify_point`).
+"""
+from __future__ import annotations
+
+import math
+import threading
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["DATA_VERDICTS", "MAX_STR", "RowVerdict", "certify_point", "key_numbers", "rederive",
+           "row_passed", "row_verdicts"]
+
+#: Evidence sub-dictionaries whose scalar entries are flattened into a record.
+_FLATTEN = ("bounds", "verification")
+#: Longest string evidence value copied into a record.
+MAX_STR = 200
+#: Verdict proved by each kind of certificate data of the built-in families.  A plug-in
+#: family declares its own kinds in a ``data_verdicts`` class attribute.
+DATA_VERDICTS = {
+    "ellipsoid": "certified",
+    "finite-time-lmi": "certified",
+    "finite-time-necessary-condition": "infeasible",
+    "prop1-infeasibility": "infeasible",
+}
+
+_SKIP = object()
+_CERTIFY_LOCK = threading.Lock()
+
+
+# ----------------------------------------------------------------------------- certify (the one call site)
+def certify_point(gains: Any, disturbance: Any, methods: tuple[str, ...], require: str,
+                  options: dict) -> tuple[Any, dict[str, dict | None]]:
+    """Certify one gain set; the only place the sweep and the check gate call ``certify``.
+
+    Parameters
+    ----------
+    gains : gainsynth.gains.Gains
+    disturbance : gainsynth.gains.Disturbance
+    methods : tuple of str
+        Family names to run.
+    require : str
+        The method that decides ``passed``.
+    options : dict
+        Method options (flat: every family takes what it knows).
+
+    Returns
+    -------
+    report : gainsynth.certify.CertifyReport
+    data : dict
+        Method name -> its re-checkable certificate data (None when the family
+        provides none for that verdict), as in a certificate file.
+
+    Notes
+    -----
+    Calls are serialised by a process-wide lock, so thread-based executors
+    cannot race on the families' cached problems; solver chatter
+    (``UserWarning``) is silenced: an inaccurate solve is already a verdict.
+    """
+    from gainsynth.certfile import certificate_payload
+    from gainsynth.certify import certify
+
+    with _CERTIFY_LOCK, warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        report = certify(gains, disturbance, methods=methods, require=require, options=options)
+        payload = certificate_payload(report)
+    return report, {m: payload["methods"][m]["data"] for m in report.results}
+
+
+def _scalar(v: Any) -> Any:
+    """JSON scalar for ``v`` or the sentinel ``_SKIP`` (arrays, dicts, long strings)."""
+    import numpy as np
+
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, bool) or v is None or isinstance(v, int):
+        return v
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, str):
+        return v if len(v) <= MAX_STR else _SKIP
+    return _SKIP
+
+
+def key_numbers(evidence: dict) -> dict:
+    """The key numbers of a method's evidence, generically.
+
+    Parameters
+    ----------
+    evidence : dict
+        A :class:`~gainsynth.families.base.MethodResult`'s evidence.
+
+    Returns
+    -------
+    dict
+        Top-level scalars, plus the scalar entries of ``bounds`` and
+        ``verification`` flattened in (``S_norm``, ``Z_norm``,
+        ``S_bound_kind``, ``float_margin``, ``exact``, ...); matrices, long
+        strings and other nested structures are dropped (the re-checkable
+        data is stored separately).
+    """
+    out: dict = {}
+    for k, v in evidence.items():
+        if k in _FLATTEN and isinstance(v, dict):
+            for kk, vv in v.items():
+                s = _scalar(vv)
+                if s is not _SKIP:
+                    out.setdefault(kk, s)
+            continue
+        s = _scalar(v)
+        if s is not _SKIP:
+            out[k] = s
+    return out
+
+
+# ----------------------------------------------------------------------------- re-derivation
+@dataclass(frozen=True)
+class RowVerdict:
+    """One method's verdict of a sweep row, re-derived from the row's stored evidence.
+
+    Attributes
+    ----------
+    method : str
+        Family name.
+    claimed : str
+        The verdict stored in the row (``missing`` when the row lacks the method).
+    verdict : str
+        The verdict its evidence supports.
+    checked : bool
+        True when certificate data was re-checked.
+    detail : str
+        What the re-check found (or why nothing was re-checked).
+    """
+
+    method: str
+    claimed: str
+    verdict: str
+    checked: bool
+    detail: str
+
+    @property
+    def contradicted(self) -> bool:
+        """True when the stored verdict is not the one its evidence supports."""
+        return self.claimed != self.verdict
+
+    @property
+    def shown(self) -> str:
+        """What a report shows: the re-derived verdict, or ``contradicted``."""
+        return "contradicted" if self.contradicted else self.verdict
+
+
+def rederive(method: str, data: dict, gains: Any, disturbance: Any) -> tuple[str, str]:
+    """The verdict that certificate ``data`` proves for ``gains`` and ``disturbance``, and why.
+
+    The hook to point at :func:`gainsynth.certfile.rederive` once it exists.
+    Today it runs the family's exact ``verify_data`` and reads the verdict off
+    the data's ``kind`` (:data:`DATA_VERDICTS`, or the family's own
+    ``data_verdicts``).
+
+    Parameters
+    ----------
+    method : str
+        Family name.
+    data : dict
+        Stored certificate data.
+    gains, disturbance
+        The row's gain set and disturbance bounds.
+
+    Returns
+    -------
+    verdict : str
+        ``certified`` / ``infeasible`` when the data re-checks, else ``unknown``.
+    detail : str
+    """
+    from gainsynth.certify import family
+
+    try:
+        fam = family(method)
+    except Exception as exc:  # noqa: BLE001 - an unknown family proves nothing
+        return "unknown", f"cannot re-check: {exc}"
+    kinds = {**DATA_VERDICTS, **getattr(fam, "data_verdicts", {})}
+    kind = data.get("kind") if isinstance(data, dict) else None
+    proved = kinds.get(kind) if isinstance(kind, str) else None
+    check = getattr(fam, "verify_data", None)
+    if check is None:
+        return "unknown", f"{method} provides no re-check (verify_data)"
+    if proved is None:
+        return "unknown", f"certificate data of kind {kind!r} does not name a verdict"
+    try:
+        ok, detail = check(data, gains, disturbance, claimed=proved)
+    except Exception as exc:  # noqa: BLE001 - malformed data proves nothing
+        return "unknown", f"re-check raised {type(exc).__name__}: {exc}"
+    return (proved, str(detail)) if ok else ("unknown", f"re-check failed: {detail}")
+
+
+def _family_names(row: dict) -> dict[str, str]:
+    from gainsynth.certify import FAMILIES, json_key
+    names = {json_key(n): n for n in FAMILIES}
+    return {k: names.get(k, k.replace("_", "-")) for k in row.get("methods", {})}
+
+
+def row_verdicts(row: dict) -> dict[str, RowVerdict]:
+    """Every method's verdict of a sweep row, re-derived from its stored evidence.
+
+    Parameters
+    ----------
+    row : dict
+        A record of ``results.jsonl``.
+
+    Returns
+    -------
+    dict
+        JSON key of the method (``finite_time``) -> :class:`RowVerdict`.
+    """
+    from gainsynth.gains import Disturbance, Gains
+
+    out: dict[str, RowVerdict] = {}
+    gains = dist = None
+    try:
+        g, d = row["gains"], row["disturbance"]
+        gains = Gains(*(float(g[n]) for n in ("k1", "k2", "k3", "k4")))
+        dist = Disturbance(L=float(d["L"]), L_dot=None if d.get("L_dot") is None else float(d["L_dot"]))
+    except Exception:  # noqa: BLE001 - a row without valid gains proves nothing
+        gains = None
+    for key, name in _family_names(row).items():
+        entry = row["methods"][key]
+        claimed = entry.get("verdict", "missing") if isinstance(entry, dict) else "missing"
+        claimed = claimed if isinstance(claimed, str) else "missing"
+        data = entry.get("certificate") if isinstance(entry, dict) else None
+        if claimed == "error":
+            out[key] = RowVerdict(name, claimed, "error", False, str(entry.get("reason", "")))
+        elif gains is None:
+            out[key] = RowVerdict(name, claimed, "unknown", False, "the row's gains or disturbance are malformed")
+        elif data is not None:
+            verdict, detail = rederive(name, data, gains, dist)
+            out[key] = RowVerdict(name, claimed, verdict, True, detail)
+        elif claimed == "certified":
+            out[key] = RowVerdict(name, claimed, "unknown", False, "no re-checkable certificate data is stored")
+        else:
+            out[key] = RowVerdict(name, claimed, claimed, False,
+                                  "not re-checkable: no certificate data for this verdict")
+    return out
+
+
+def row_passed(row: dict, require: str, verdicts: dict[str, RowVerdict] | None = None) -> bool:
+    """True when the required method's evidence proves ``certified`` and the row claims so.
+
+    Parameters
+    ----------
+    row : dict
+        A record of ``results.jsonl``.
+    require : str
+        The grid's required method.
+    verdicts : dict, optional
+        :func:`row_verdicts` of the row, when already computed.
+    """
+    from gainsynth.certify import json_key
+
+    v = (verdicts if verdicts is not None else row_verdicts(row)).get(json_key(require))
+    return v is not None and not v.contradicted and v.verdict == "certified"

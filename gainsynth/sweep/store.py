@@ -1,0 +1,229 @@
+"""A sweep directory on disk: the results file, the spec file, the lock.
+
+Results stream to ``OUT/results.jsonl``, one JSON object per line, appended
+by the parent process only, each batch of complete lines with a single
+``write()`` on an ``O_APPEND`` descriptor followed by ``fsync``.  A crash can
+therefore leave at most a *torn* last line (one without its trailing
+newline), which :func:`load_results` detects and ``--resume`` truncates away
+and recomputes.  A complete line that is not a sweep record is *corrupt*,
+wherever it is: it was not written by a crash of this tool, so it is refused
+rather than silently dropped.
+
+``OUT/sweep.json`` (the grid spec and its fingerprint) is written atomically
+through :func:`gainsynth._io.atomic_write`.  While a sweep runs it holds an
+exclusive ``flock`` on the directory itself, so nothing like a lock file is
+left behind.
+"""
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from gainsynth._io import atomic_write
+from gainsynth.errors import BadInputError
+from gainsynth.sweep.grid import SPEC_FILE, GridSpec
+
+__all__ = ["LEGACY_LOCK_FILE", "RESULTS_FILE", "SPEC_FILE", "SPEC_FORMAT", "LoadedResults", "ResultsWriter",
+           "load_results", "locked", "prepare_out", "stored_fingerprint", "truncate", "write_json"]
+
+RESULTS_FILE = "results.jsonl"
+SPEC_FORMAT = "gainsynth-sweep/1"
+#: Lock file of earlier versions (removed when found; the lock is now on the directory).
+LEGACY_LOCK_FILE = ".sweep.lock"
+
+
+@dataclass
+class LoadedResults:
+    """Records read from ``results.jsonl``.
+
+    Attributes
+    ----------
+    records : dict
+        index -> record (the first occurrence of each index).
+    torn_offset : int or None
+        Byte offset where a torn last line (no trailing newline) starts; None
+        when the file ends with a complete line.
+    duplicates : int
+        Lines repeating an index already seen (ignored).
+    """
+
+    records: dict[int, dict]
+    torn_offset: int | None = None
+    duplicates: int = 0
+
+
+def load_results(path: Path, spec: GridSpec | None = None) -> LoadedResults:
+    """Read ``results.jsonl``, detecting a torn last line.
+
+    Parameters
+    ----------
+    path : Path
+        The results file (a missing file holds no records).
+    spec : GridSpec, optional
+        When given, every record must belong to it (index in range, key and
+        grid fingerprint matching); otherwise :class:`BadInputError`.
+
+    Returns
+    -------
+    LoadedResults
+
+    Raises
+    ------
+    BadInputError
+        A complete line that is not a sweep record (corrupt: not a torn write
+        from a crash), or a record from another grid.
+    """
+    path = Path(path)
+    if not path.exists():
+        return LoadedResults({})
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise BadInputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    out = LoadedResults({})
+    pos, lineno = 0, 0
+    fp = spec.fingerprint[:16] if spec is not None else None
+    while pos < len(data):
+        nl = data.find(b"\n", pos)
+        lineno += 1
+        if nl < 0:                     # no trailing newline: the torn last line of a crash
+            out.torn_offset = pos
+            break
+        raw = data[pos:nl]
+        try:
+            rec = json.loads(raw)
+            if not isinstance(rec, dict) or not isinstance(rec.get("index"), int):
+                raise ValueError("not a sweep record")
+        except (ValueError, UnicodeDecodeError):
+            last = " (the last line, complete with its newline)" if nl == len(data) - 1 else ""
+            raise BadInputError(f"{path} line {lineno}{last} is corrupt: it is not a sweep record, and a crash "
+                                "of gainsynth can only leave a last line without its newline; move the file "
+                                "away or repair that line") from None
+        if spec is not None:
+            idx = rec["index"]
+            if rec.get("grid") != fp or not 0 <= idx < spec.n_points or rec.get("key") != spec.point(idx).key:
+                raise BadInputError(f"{path} line {lineno} (point {rec.get('key')!r}) is from a different "
+                                    "grid than sweep.json; refusing to mix results")
+        if rec["index"] in out.records:
+            out.duplicates += 1
+        else:
+            out.records[rec["index"]] = rec
+        pos = nl + 1
+    return out
+
+
+class ResultsWriter:
+    """Append complete JSON lines durably: one ``write()`` per batch, then ``fsync``.
+
+    Parameters
+    ----------
+    path : Path
+        The results file (created when missing, never truncated).
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+
+    def write(self, records: Iterable[dict]) -> None:
+        """Append ``records`` (one line each) and fsync; nothing is written for an empty batch."""
+        data = b"".join(json.dumps(r, allow_nan=False, separators=(",", ":")).encode() + b"\n"
+                        for r in records)
+        if not data:
+            return
+        view = memoryview(data)
+        while view:                          # one write() normally; loop only on a short write
+            n = os.write(self._fd, view)
+            view = view[n:]
+        os.fsync(self._fd)
+
+    def close(self) -> None:
+        """Close the file (idempotent)."""
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+    def __enter__(self) -> ResultsWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def truncate(path: Path, offset: int) -> None:
+    """Cut ``path`` at byte ``offset`` (dropping a torn last line) and fsync."""
+    with open(path, "r+b") as fh:
+        fh.truncate(offset)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def write_json(path: Path, obj: dict) -> None:
+    """Write ``obj`` as indented JSON to ``path`` atomically (:func:`gainsynth._io.atomic_write`)."""
+    atomic_write(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+
+
+def stored_fingerprint(spec_path: Path) -> str | None:
+    """The fingerprint recorded in a ``sweep.json`` (None when unreadable)."""
+    try:
+        value = json.loads(spec_path.read_text(encoding="utf-8")).get("fingerprint")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return value if isinstance(value, str) else None
+
+
+@contextlib.contextmanager
+def locked(out: Path) -> Iterator[None]:
+    """Exclusive lock on directory ``out`` so two sweeps never append to the same file.
+
+    The ``flock`` is taken on the directory itself and released when the
+    descriptor is closed (also by the kernel when the process dies), so no
+    lock file is created or left behind.
+
+    Raises
+    ------
+    BadInputError
+        Another sweep holds the lock.
+    """
+    fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise BadInputError(f"{out} is in use by another running sweep") from None
+        with contextlib.suppress(FileNotFoundError):
+            (out / LEGACY_LOCK_FILE).unlink()
+        yield
+    finally:
+        os.close(fd)
+
+
+def prepare_out(out: Path) -> Path:
+    """Create directory ``out`` (and parents) and check it is writable.
+
+    Returns
+    -------
+    Path
+        ``out`` with ``~`` expanded.
+
+    Raises
+    ------
+    BadInputError
+        ``out`` is a file, or cannot be created or written.
+    """
+    out = Path(out).expanduser()
+    if out.exists() and not out.is_dir():
+        raise BadInputError(f"cannot use {out} as output directory: it is a file")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise BadInputError(f"cannot write to output directory {out}: {exc.strerror or exc}") from None
+    return out
