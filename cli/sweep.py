@@ -1,8 +1,15 @@
-"""``gainsynth sweep``: certify every point of a grid of gains / disturbance bounds."""
+"""``gainsynth sweep``: certify every point of a grid of gains / disturbance bounds.
+
+Exit codes: 0 every point recorded and every verdict re-derived from its stored evidence;
+1 some point errored or a stored verdict is contradicted by its evidence; 2 bad input;
+3 internal error (a worker or the executor failed, or every point errored);
+130 / 143 stopped by SIGINT / SIGTERM (rows so far kept; --resume continues).
+"""
 from __future__ import annotations
 
+import json
+import signal
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
@@ -16,28 +23,40 @@ _RANGE_HELP = "a number, a:b:n (n linear points), a:b:logn (n log-spaced points)
 
 
 def sweep(
-    k1: Optional[str] = typer.Option(None, "--k1", help=f"k1: {_RANGE_HELP}."),
-    k2: Optional[str] = typer.Option(None, "--k2", help=f"k2: {_RANGE_HELP}."),
-    k3: Optional[str] = typer.Option(None, "--k3", help=f"k3: {_RANGE_HELP}."),
-    k4: Optional[str] = typer.Option(None, "--k4", help=f"k4: {_RANGE_HELP}."),
-    L: Optional[str] = typer.Option(None, "--L", help=f"Disturbance bound ||xi|| <= L: {_RANGE_HELP}."),
-    L_dot: Optional[str] = typer.Option(None, "--L-dot", help=f"Bound ||xi'|| <= L_dot: {_RANGE_HELP}."),
-    grid: Optional[Path] = typer.Option(None, "--grid", help="TOML grid file (k1..k4, L, L_dot, methods, [options]); command-line ranges override it."),
+    k1: str | None = typer.Option(None, "--k1", help=f"k1: {_RANGE_HELP}."),
+    k2: str | None = typer.Option(None, "--k2", help=f"k2: {_RANGE_HELP}."),
+    k3: str | None = typer.Option(None, "--k3", help=f"k3: {_RANGE_HELP}."),
+    k4: str | None = typer.Option(None, "--k4", help=f"k4: {_RANGE_HELP}."),
+    L: str | None = typer.Option(None, "--L", help=f"Disturbance bound ||xi|| <= L: {_RANGE_HELP}."),
+    L_dot: str | None = typer.Option(None, "--L-dot", help=f"Bound ||xi'|| <= L_dot: {_RANGE_HELP}."),
+    grid: Path | None = typer.Option(None, "--grid",
+        help="TOML grid file (k1..k4, L, L_dot, methods, [options]); command-line ranges override it."),
     out: Path = typer.Option(..., "--out", "-o", help="Output directory (results.jsonl, sweep.json, report)."),
-    method: Optional[List[str]] = typer.Option(None, "--method", "-m", help="prop1, ellipsoid, finite-time or all (repeatable; default all)."),
-    require: Optional[str] = typer.Option(None, "--require", help="Method whose verdict marks a point as passed (default ellipsoid)."),
-    gamma: Optional[float] = typer.Option(None, "--gamma", help="Proposition 1's gamma (default 1)."),
-    beta: Optional[float] = typer.Option(None, "--beta", help="Proposition 1's beta (default 1)."),
-    minimise: Optional[str] = typer.Option(None, "--minimise", help="Ellipsoid objective: S or Z (default S)."),
-    resume: bool = typer.Option(False, "--resume", help="Continue the sweep in OUT (refused if OUT holds a different grid)."),
+    method: list[str] | None = typer.Option(None, "--method", "-m",
+        help="prop1, ellipsoid, finite-time or all (repeatable; default all)."),
+    require: str | None = typer.Option(None, "--require",
+        help="Method whose verdict marks a point as passed (default ellipsoid)."),
+    gamma: float | None = typer.Option(None, "--gamma", help="Proposition 1's gamma (default 1)."),
+    beta: float | None = typer.Option(None, "--beta", help="Proposition 1's beta (default 1)."),
+    minimise: str | None = typer.Option(None, "--minimise", help="Ellipsoid objective: S or Z (default S)."),
+    resume: bool = typer.Option(False, "--resume",
+        help="Continue the sweep in OUT (refused if OUT holds a different grid)."),
     executor: str = typer.Option("process", "--executor", help="process (local worker processes), dask, or inline."),
-    workers: Optional[int] = typer.Option(None, "--workers", "-j", help="Worker processes (default min(2, CPUs))."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (default: a LocalCluster)."),
-    chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Points per task (default: about 4 tasks per worker, at most 32)."),
-    progress: Optional[bool] = typer.Option(None, "--progress/--no-progress", help="Progress bar (default: on when stderr is a terminal and CI is unset)."),
+    workers: int | None = typer.Option(None, "--workers", "-j", help="Worker processes (default min(2, CPUs))."),
+    scheduler: str | None = typer.Option(None, "--scheduler", help="Dask scheduler address (default: a LocalCluster)."),
+    chunk_size: int | None = typer.Option(None, "--chunk-size",
+        help="Points per task (default: about 4 tasks per worker, at most 32)."),
+    progress: bool | None = typer.Option(None, "--progress/--no-progress",
+        help="Progress bar (default: on when stderr is a terminal and CI is unset)."),
     report: bool = typer.Option(True, "--report/--no-report", help="Write the report when the sweep completes."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object (the summary) on stdout."),
 ) -> None:
-    """Certify a grid of gains; results stream to OUT/results.jsonl (resumable), then a report."""
+    """Certify a grid of gains; results stream to OUT/results.jsonl (resumable), then a report.
+
+    Exit codes: 0 every point recorded with a verdict its evidence supports; 1 some point errored
+    or a stored verdict is contradicted by its evidence; 2 bad input; 3 internal error (a worker
+    or the executor failed, or every point errored); 130/143 stopped by SIGINT/SIGTERM (resumable).
+    """
     from gainsynth.errors import BadInputError
     from gainsynth.sweep import GridSpec, load_grid_file, run_sweep
 
@@ -50,9 +69,9 @@ def sweep(
             ranges[name] = value
     methods = method or file_cfg.get("methods") or ["all"]
     options = dict(file_cfg.get("options", {}))
-    for name, value in (("gamma", gamma), ("beta", beta)):
-        if value is not None:
-            options[name] = value
+    for opt, number in (("gamma", gamma), ("beta", beta)):
+        if number is not None:
+            options[opt] = number
     if minimise is not None:
         if minimise.upper() not in ("S", "Z"):
             _fail(f"--minimise must be S or Z, got {minimise!r}")
@@ -67,21 +86,53 @@ def sweep(
     except BadInputError:
         raise
     except Exception as exc:  # noqa: BLE001 - a failed worker/cluster: one line, results kept
-        _fail(f"sweep stopped: {type(exc).__name__}: {exc}; everything recorded so far is in "
-              f"{out}/results.jsonl and --resume continues", 1)
+        _fail(f"internal error: sweep stopped: {type(exc).__name__}: {exc}; everything recorded so far is in "
+              f"{out}/results.jsonl and --resume continues", 3)
+    v = summary.verdicts
     done = summary.already_done + summary.computed
+    doc: dict = {
+        "out": str(summary.out), "n_points": summary.n_points, "recorded": done, "computed": summary.computed,
+        "resumed": summary.already_done, "executor": summary.executor, "seconds": round(summary.seconds, 3),
+        "torn_line_dropped": summary.torn_line_dropped, "complete": summary.complete,
+        "interrupted": summary.interrupted, "signal": signal.Signals(summary.signal).name if summary.signal else None,
+        "required": spec.require, "passed": v.passed, "errored": v.errored,
+        "contradicted": [{"key": k, "method": m, "stored": c, "evidence": e} for k, m, c, e in v.contradicted],
+        "verdicts": v.per_method, "report": None,
+    }
     if summary.interrupted:
-        typer.echo(f"error: interrupted: {done}/{summary.n_points} points recorded in {out}; "
-                   "rerun with --resume to continue", err=True)
-        raise typer.Exit(130)
+        code = 143 if summary.signal == signal.SIGTERM else 130
+        name = signal.Signals(summary.signal).name if summary.signal else "interrupt"
+        typer.echo(f"error: interrupted by {name}: {done}/{summary.n_points} points recorded in {out}; "
+                   f"rerun with --resume to continue", err=True)
+        if as_json:
+            typer.echo(json.dumps(doc | {"exit_code": code}, allow_nan=False))
+        raise typer.Exit(code)
     plural = "s" if summary.n_points != 1 else ""
     line = (f"sweep over {swept}: {summary.n_points} point{plural}, {summary.computed} computed now"
             + (f", {summary.already_done} resumed" if summary.already_done else "")
             + (f" ({summary.rate:.1f} points/s on {summary.executor})" if summary.computed else "")
-            + (", torn last line dropped and recomputed" if summary.torn_line_dropped else ""))
-    typer.echo(line)
+            + (", torn last line dropped and recomputed" if summary.torn_line_dropped else "")
+            + f"; {v.passed} pass ({spec.require} certified, re-derived from the stored evidence)")
+    if not as_json:
+        typer.echo(line)
     if report:
         from gainsynth.report import build_report
         files = build_report(out)
-        typer.echo(f"report: {files.html} ({len(files.figures)} figures), {files.markdown}, {files.csv}")
-    raise typer.Exit(0)
+        doc["report"] = {"html": str(files.html), "markdown": str(files.markdown), "csv": str(files.csv),
+                         "figures": [str(p) for p in files.figures]}
+        if not as_json:
+            typer.echo(f"report: {files.html} ({len(files.figures)} figures), {files.markdown}, {files.csv}")
+    code = 0
+    if v.records and v.errored == v.records:
+        code = 3
+        typer.echo(f"error: internal error: every one of the {v.records} points errored (see the reasons in "
+                   f"{out}/results.jsonl)", err=True)
+    elif v.errored or v.contradicted:
+        code = 1
+        parts = ([f"{v.errored} point{'s' if v.errored != 1 else ''} errored"] if v.errored else []) + (
+            [f"{len(v.contradicted)} stored verdict{'s' if len(v.contradicted) != 1 else ''} contradicted by "
+             f"their evidence (first: {v.contradicted[0][0]} {v.contradicted[0][1]})"] if v.contradicted else [])
+        typer.echo("FAILED: " + "; ".join(parts), err=True)
+    if as_json:
+        typer.echo(json.dumps(doc | {"exit_code": code}, allow_nan=False))
+    raise typer.Exit(code)

@@ -26,11 +26,11 @@ from __future__ import annotations
 import math
 import re
 import time
-
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from gainsynth.errors import BadInputError, GainsynthError
 from gainsynth.gains import Disturbance, Gains, nonnegative, positive
@@ -86,14 +86,24 @@ class GainSetResult:
     failures: list[str] = field(default_factory=list)
     numbers: dict = field(default_factory=dict)
     verdicts: dict = field(default_factory=dict)
+    evidence: dict = field(default_factory=dict)
     seconds: float = 0.0
     error: str | None = None
 
     @property
     def passed(self) -> bool:
+        """True when the gain set holds (no failure, no error)."""
         return not self.failures and self.error is None
 
+    def to_json(self) -> dict:
+        """JSON-ready outcome (``gainsynth check --json``)."""
+        numbers = {k: v for k, v in self.numbers.items() if not isinstance(v, float) or math.isfinite(v)}
+        return {"name": self.spec.name, "passed": self.passed, "require": self.spec.require,
+                "failures": list(self.failures), "error": self.error, "verdicts": dict(self.verdicts),
+                "evidence": dict(self.evidence), "numbers": numbers, "seconds": round(self.seconds, 3)}
+
     def summary(self) -> str:
+        """One line: ``PASS name: ...``, ``FAIL name: why`` or ``ERROR name: what``."""
         s = self.spec
         if self.error:
             return f"ERROR {s.name}: {self.error}"
@@ -181,14 +191,14 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
         or missing field, a wrong type or a value out of range (gain set name,
         field and line).
     """
-    from gainsynth.certify import resolve_methods
     from gainsynth._toml import read_toml
+    from gainsynth.certify import resolve_methods
 
     path = Path(path)
     data, text = read_toml(path)
 
     top: dict = {}
-    for key, value in data.items():
+    for key in data:
         if key not in TOP_LEVEL_FIELDS:
             raise BadInputError(f"{_where(path, _field_line(text, None, key))}: unknown top-level field {key!r}; "
                                 f"expected [[gainset]] tables and optionally min_margin")
@@ -210,7 +220,8 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
         def bad(fieldname: str, msg: str, *, _h=hline, _label=label) -> BadInputError:
             line = _field_line(text, _h, fieldname) if fieldname else None
             line = line or _h
-            return BadInputError(f"{_where(path, line)}: gain set {_label}: {fieldname + ': ' if fieldname else ''}{msg}")
+            field_txt = fieldname + ": " if fieldname else ""
+            return BadInputError(f"{_where(path, line)}: gain set {_label}: {field_txt}{msg}")
 
         for key in raw:
             if key not in GAINSET_FIELDS:
@@ -273,7 +284,7 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
         options = raw.get("options", {})
         if not isinstance(options, dict):
             raise bad("options", "must be a table, e.g. [gainset.options] gamma = 1.0")
-        clean_opts = {}
+        clean_opts: dict[str, Any] = {}
         for key, value in options.items():
             if key not in OPTION_FIELDS:
                 raise bad("options", f"unknown option {key!r}; expected one of {', '.join(OPTION_FIELDS)}")
@@ -305,34 +316,46 @@ def check_gainset(spec: GainSetSpec, *, min_margin: float | None = None) -> Gain
     ``min_margin`` (the command line's) and the gain set's own apply
     together: the stricter one wins.
     """
-    from gainsynth.certify import certify
-    from gainsynth.sweep.evidence import key_numbers
+    from gainsynth.certify import json_key
+    from gainsynth.sweep.evidence import certify_point, key_numbers, row_verdicts
 
     res = GainSetResult(spec)
     t0 = time.perf_counter()
     try:
-        report = certify(spec.gains, spec.disturbance, methods=spec.methods, require=spec.require,
-                         options=spec.options)
+        report, data = certify_point(spec.gains, spec.disturbance, spec.methods, spec.require, spec.options)
     except GainsynthError as exc:
         res.error = f"certification failed: {exc}"
         res.seconds = time.perf_counter() - t0
         return res
+    # Evidence decides, never a label: re-derive each verdict from its certificate data.
+    row = {"gains": spec.gains.to_json(),
+           "disturbance": {"L": spec.disturbance.L, "L_dot": spec.disturbance.L_dot},
+           "methods": {json_key(m): {"verdict": r.verdict.value, "certificate": data[m]}
+                       for m, r in report.results.items()}}
+    checked = {v.method: v for v in row_verdicts(row).values()}
     res.seconds = time.perf_counter() - t0
     numbers_by_method = {m: key_numbers(r.evidence) for m, r in report.results.items()}
-    res.verdicts = {m: r.verdict.value for m, r in report.results.items()}
+    res.verdicts = {m: v.shown for m, v in checked.items()}
+    res.evidence = {m: v.detail for m, v in checked.items()}
+
+    def proved(method: str) -> bool:
+        return checked[method].verdict == "certified" and not checked[method].contradicted
+
     req = report.results[spec.require]
     res.numbers = {k: v for k, v in numbers_by_method[spec.require].items()
                    if isinstance(v, (int, float)) and not isinstance(v, bool)}
-    if not req.certified:
+    if checked[spec.require].contradicted:
+        res.failures.append(f"not certified: {spec.require} says {req.verdict.value} but its certificate data "
+                            f"proves {checked[spec.require].verdict}: {checked[spec.require].detail}")
+    elif not req.certified:
         res.failures.append(f"not certified: {spec.require} says {req.verdict.value}: {req.reason}")
     for key, limit in spec.limits.items():
         fname, _, label = LIMITS[key]
         method = limit_source(key, spec.require)
-        r = report.results[method]
         v = numbers_by_method[method].get(fname)
-        if not r.certified:
+        if not proved(method):
             if method != spec.require:
-                res.failures.append(f"{key}: {method} did not certify ({r.verdict.value}), so no {label}")
+                res.failures.append(f"{key}: {method} did not certify ({checked[method].shown}), so no {label}")
             continue
         if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
             res.failures.append(f"{key}: {method} reported no {fname}")
@@ -341,7 +364,7 @@ def check_gainset(spec: GainSetSpec, *, min_margin: float | None = None) -> Gain
         if v > limit:
             res.failures.append(f"bound exceeded: {label} {v:.6g} > {key} = {limit:.6g}")
     margins = [m for m in (min_margin, spec.min_margin) if m is not None]
-    if margins and req.certified:
+    if margins and proved(spec.require):
         need = max(margins)
         got = margin_of(numbers_by_method[spec.require])
         if got is None:
@@ -369,8 +392,8 @@ def junit_xml(results: list[GainSetResult], suite: str = "gainsynth check") -> E
     root = ET.Element("testsuites", name=suite, tests=str(len(results)),
                       failures=str(sum(1 for r in results if r.failures and not r.error)),
                       errors=str(sum(1 for r in results if r.error)), time=f"{total:.3f}")
-    ts = ET.SubElement(root, "testsuite", name=suite, tests=root.get("tests"), failures=root.get("failures"),
-                       errors=root.get("errors"), time=root.get("time"))
+    ts = ET.SubElement(root, "testsuite", name=suite, tests=root.get("tests", ""),
+                       failures=root.get("failures", ""), errors=root.get("errors", ""), time=root.get("time", ""))
     for r in results:
         tc = ET.SubElement(ts, "testcase", classname="gainsynth.check", name=r.spec.name, time=f"{r.seconds:.3f}")
         if r.error:

@@ -42,10 +42,10 @@ from typing import Any
 
 import numpy as np
 
-from gainsynth._io import atomic_write
 from gainsynth.errors import BadInputError
 from gainsynth.sweep import DIMENSIONS, GAIN_NAMES, RESULTS_FILE, SPEC_FILE, Axis, GridSpec, load_results
 from gainsynth.sweep.evidence import RowVerdict, row_passed, row_verdicts
+from gainsynth.sweep.store import publish
 
 __all__ = ["BOUND_FIELDS", "VERDICT_STYLE", "Grid", "ReportFiles", "best_gain_sets", "bound_methods",
            "bounds_figure", "build_report", "contradictions", "line_figures", "load_sweep", "parse_slice",
@@ -555,7 +555,7 @@ def write_csv(path: Path, spec: GridSpec, records: Sequence[dict]) -> None:
             entry["evidence"] = "" if v is None else v.detail
             row += ["" if entry.get(f) is None else entry.get(f) for f in fields_by_method[m]]
         w.writerow(row)
-    atomic_write(path, buf.getvalue())
+    publish(path, buf.getvalue())
 
 
 def _fmt(v: Any) -> str:
@@ -618,7 +618,7 @@ def _build(out: Path, spec: GridSpec, records: list[dict], sl: dict[str, float],
             figures.append((stem, stem.replace("_", " "), _png(fig)))
     fig_paths = []
     for stem, _, png in figures:
-        fig_paths.append(atomic_write(out / f"{stem}.png", png, fsync=False))
+        fig_paths.append(publish(out / f"{stem}.png", png, fsync=False))
 
     csv_path = out / "results.csv"
     write_csv(csv_path, spec, records)
@@ -633,8 +633,8 @@ def _build(out: Path, spec: GridSpec, records: list[dict], sl: dict[str, float],
         projection = ""
     sections = _sections(spec, records, summary, best_method, best, projection)
     md_path, html_path = out / "report.md", out / "report.html"
-    atomic_write(md_path, _markdown(sections, figures))
-    atomic_write(html_path, _html(sections, figures))
+    publish(md_path, _markdown(sections, figures))
+    publish(html_path, _html(sections, figures))
     return ReportFiles(html_path, md_path, csv_path, fig_paths, len(records), spec.n_points, projection,
                        [(r["key"], v.method, v.claimed, v.verdict, v.detail) for r, v in contradictions(records)],
                        sum(row_passed(r, spec.require, checked(r)) for r in records))

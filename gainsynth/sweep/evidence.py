@@ -24,6 +24,8 @@ This module is also the one place the sweep and ``gainsynth check`` call
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import threading
 import warnings
@@ -48,6 +50,8 @@ DATA_VERDICTS = {
 
 _SKIP = object()
 _CERTIFY_LOCK = threading.Lock()
+#: Re-derivations done in this process: sha256 of (method, data, gains, disturbance) -> result.
+_REDERIVED: dict[str, tuple[str, str]] = {}
 
 
 # ----------------------------------------------------------------------------- certify (the one call site)
@@ -215,6 +219,19 @@ def rederive(method: str, data: dict, gains: Any, disturbance: Any) -> tuple[str
     return (proved, str(detail)) if ok else ("unknown", f"re-check failed: {detail}")
 
 
+def _rederive_once(method: str, data: dict, gains: Any, disturbance: Any) -> tuple[str, str]:
+    """:func:`rederive`, remembered for identical evidence (a sweep's summary, then its report)."""
+    try:
+        ident = json.dumps([method, data, gains.to_json(), disturbance.to_json()], sort_keys=True,
+                           separators=(",", ":"), allow_nan=False, default=str)
+    except (TypeError, ValueError):
+        return rederive(method, data, gains, disturbance)
+    key = hashlib.sha256(ident.encode()).hexdigest()
+    if key not in _REDERIVED:
+        _REDERIVED[key] = rederive(method, data, gains, disturbance)
+    return _REDERIVED[key]
+
+
 def _family_names(row: dict) -> dict[str, str]:
     from gainsynth.certify import FAMILIES, json_key
     names = {json_key(n): n for n in FAMILIES}
@@ -254,7 +271,7 @@ def row_verdicts(row: dict) -> dict[str, RowVerdict]:
         elif gains is None:
             out[key] = RowVerdict(name, claimed, "unknown", False, "the row's gains or disturbance are malformed")
         elif data is not None:
-            verdict, detail = rederive(name, data, gains, dist)
+            verdict, detail = _rederive_once(name, data, gains, dist)
             out[key] = RowVerdict(name, claimed, verdict, True, detail)
         elif claimed == "certified":
             out[key] = RowVerdict(name, claimed, "unknown", False, "no re-checkable certificate data is stored")
