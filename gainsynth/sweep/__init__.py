@@ -13,7 +13,9 @@ The package is split by job:
     the one call of ``certify``, the stored certificate data and the
     re-derivation of every row's verdict from it;
 :mod:`gainsynth.sweep.run`
-    chunks on an executor, progress, clean stops on SIGINT / SIGTERM.
+    chunks on an executor, clean stops on SIGINT / SIGTERM, the summary;
+:mod:`gainsynth.sweep.progress`
+    the progress bar.
 
 The public names are re-exported here (``from gainsynth.sweep import run_sweep, GridSpec``).
 """
@@ -22,38 +24,31 @@ from __future__ import annotations
 from gainsynth._toml import read_toml, toml_error_line, toml_key_line
 from gainsynth.sweep.evidence import RowVerdict, certify_point, key_numbers, rederive, row_passed, row_verdicts
 from gainsynth.sweep.grid import (
-                                  DEFAULTS,
-                                  DIMENSIONS,
-                                  GAIN_NAMES,
-                                  OPTION_DEFAULTS,
-                                  SPEC_FILE,
-                                  STRICTLY_POSITIVE,
-                                  Axis,
-                                  GridSpec,
-                                  Point,
-                                  check_value,
-                                  normalise_options,
-                                  parse_axis,
-                                  point_key,
+    DEFAULTS,
+    DIMENSIONS,
+    GAIN_NAMES,
+    OPTION_DEFAULTS,
+    SPEC_FILE,
+    STRICTLY_POSITIVE,
+    Axis,
+    GridSpec,
+    Point,
+    check_value,
+    normalise_options,
+    parse_axis,
+    point_key,
 )
 from gainsynth.sweep.gridfile import GRID_FILE_KEYS, load_grid_file
-from gainsynth.sweep.run import (
-                                  Progress,
-                                  SweepSummary,
-                                  VerdictCounts,
-                                  auto_chunk_size,
-                                  count_verdicts,
-                                  run_chunk,
-                                  run_sweep,
-)
+from gainsynth.sweep.progress import Progress
+from gainsynth.sweep.run import SweepSummary, VerdictCounts, auto_chunk_size, count_verdicts, run_chunk, run_sweep
 from gainsynth.sweep.store import (
-                                  RESULTS_FILE,
-                                  SPEC_FORMAT,
-                                  LoadedResults,
-                                  ResultsWriter,
-                                  load_results,
-                                  locked,
-                                  prepare_out,
+    RESULTS_FILE,
+    SPEC_FORMAT,
+    LoadedResults,
+    ResultsWriter,
+    load_results,
+    locked,
+    prepare_out,
 )
 
 __all__ = [

@@ -21,11 +21,18 @@ GRID_FILE_KEYS = ("method", "methods", "require", "options")
 
 
 def load_grid_file(path: Path) -> dict:
-    """Read a grid TOML file into ``{"ranges": {...}, "methods": ..., "require": ..., "options": ...}``.
+    """Read a grid TOML file (see the module docstring for its keys).
 
-    The file holds top-level keys ``k1 .. k4``, ``L``, ``L_dot`` (a number,
-    ``"a:b:n"``, ``"a:b:logn"`` or an array), and optionally ``methods``
-    (string or array), ``require`` and an ``[options]`` table.
+    Parameters
+    ----------
+    path : Path
+        The grid file.
+
+    Returns
+    -------
+    dict
+        ``{"ranges": {quantity: spec}, "methods": [...], "require": str,
+        "options": {...}}`` (only the keys the file sets, besides ``ranges``).
 
     Raises
     ------
