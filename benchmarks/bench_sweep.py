@@ -67,7 +67,7 @@ def _warm(methods, require, options):
 
 def breakdown(out: Path) -> dict:
     """Mean seconds per point per method (and the ellipsoid's solver share) from results.jsonl."""
-    recs = [json.loads(l) for l in (out / RESULTS_FILE).read_text().splitlines()]
+    recs = [json.loads(line) for line in (out / RESULTS_FILE).read_text().splitlines()]
     per: dict = {}
     for r in recs:
         for m, e in r["methods"].items():
@@ -110,7 +110,7 @@ def naive_loop(spec: GridSpec, tmp: Path) -> dict:
     from gainsynth.gains import Disturbance, Gains
     pts = list(spec.points())
     _warm(list(spec.methods), spec.require, spec.options)      # symbolic proofs etc. stay cached
-    per = {m: [] for m in spec.methods}
+    per: dict[str, list[float]] = {m: [] for m in spec.methods}
     # the naive baseline compiles every point afresh: no on-disk compile cache either
     _saved_cache = os.environ.get("GAINSYNTH_CACHE_DIR")
     os.environ["GAINSYNTH_CACHE_DIR"] = "off"
@@ -149,8 +149,8 @@ def main(argv=None) -> None:
     print(f"grid: k1 5:50:{n1} x k3 0.1:5:log{n3} = {spec.n_points} points; methods {','.join(spec.methods)}; "
           f"CPUs available: {len(os.sched_getaffinity(0))}")
     rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
         if not args.skip_naive:
             rows.append(naive_loop(spec, tmp))
         rows.append(timed_sweep(spec, "inline", "inline", 1, tmp))

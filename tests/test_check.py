@@ -7,11 +7,11 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+from test_sweep import FAKE, register_commands
 
 from gainsynth import certify as cert_mod
 from gainsynth.check import check_gainset, load_check_file
 from gainsynth.gains import PAPER_L
-from test_sweep import FAKE, register_commands
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "gains.toml"
 HAVE_ELLIPSOID = importlib.util.find_spec("gainsynth.families.ellipsoid") is not None

@@ -9,12 +9,12 @@ import re
 
 import numpy as np
 import pytest
+from test_sweep import FAKE, register_commands
 
 from gainsynth import certify as cert_mod
 from gainsynth.errors import BadInputError
 from gainsynth.report import Grid, build_report, load_sweep
 from gainsynth.sweep import RESULTS_FILE, GridSpec, run_sweep
-from test_sweep import FAKE, register_commands
 
 
 @pytest.fixture
@@ -76,7 +76,7 @@ def test_best_gain_sets_sorted_by_S_bound(tmp_path, fake):
     assert len(rows) == 3
     # fake S bound is L^2/(k1 k3): the best is the largest k1*k3 on the grid
     assert rows[0].split("|")[2].strip() == "30" and rows[0].split("|")[4].strip() == "5"
-    s_col = best.splitlines()[[i for i, l in enumerate(best.splitlines()) if l.startswith("| #")][0]].split("|")
+    s_col = best.splitlines()[[i for i, line in enumerate(best.splitlines()) if line.startswith("| #")][0]].split("|")
     s_idx = [c.strip() for c in s_col].index("S_norm")
     s_vals = [float(r.split("|")[s_idx]) for r in rows]
     assert s_vals == sorted(s_vals)
@@ -85,7 +85,7 @@ def test_best_gain_sets_sorted_by_S_bound(tmp_path, fake):
 def test_summary_counts_match_records(tmp_path, fake):
     _, out = sweep(tmp_path, {"k1": "1:30:6", "k3": "0.1:5:log5"})
     build_report(out)
-    recs = [json.loads(l) for l in (out / RESULTS_FILE).read_text().splitlines()]
+    recs = [json.loads(line) for line in (out / RESULTS_FILE).read_text().splitlines()]
     n_cert = sum(r["methods"]["fake"]["verdict"] == "certified" for r in recs)
     n_inf = sum(r["methods"]["fake"]["verdict"] == "infeasible" for r in recs)
     assert 0 < n_cert < 30 and n_inf > 0
@@ -116,7 +116,8 @@ def test_three_swept_dims_projection_best_over_other(tmp_path, fake):
     smin = grid.project(S, (0, 2), {}, "min")
     with np.errstate(all="ignore"):
         expect = np.where(np.all(np.isnan(S), axis=1), np.nan, np.nanmin(np.where(np.isnan(S), np.inf, S), axis=1))
-    assert np.array_equal(np.isnan(smin), np.isnan(expect)) and np.allclose(smin[~np.isnan(smin)], expect[~np.isnan(expect)])
+    assert np.array_equal(np.isnan(smin), np.isnan(expect))
+    assert np.allclose(smin[~np.isnan(smin)], expect[~np.isnan(expect)])
     # a slice fixes the third quantity instead
     sliced = grid.project(codes, (0, 2), {"k2": 1.0}, "max")
     assert np.array_equal(sliced, codes[:, 1, :])

@@ -36,6 +36,7 @@ CONSOLE = re.compile(r":CONSOLE[:(]")
 
 def chromium(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
     profile = tmp_path / "chromium-profile"
+    assert BROWSER is not None
     return subprocess.run([BROWSER, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
                            f"--user-data-dir={profile}", "--virtual-time-budget=5000",
                            "--enable-logging=stderr", "--v=0", *args],

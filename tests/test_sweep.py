@@ -15,8 +15,7 @@ import pytest
 from gainsynth import certify as cert_mod
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import MethodResult, Verdict
-from gainsynth.sweep import (RESULTS_FILE, SPEC_FILE, GridSpec, load_grid_file, load_results,
-                             parse_axis, run_sweep)
+from gainsynth.sweep import RESULTS_FILE, SPEC_FILE, GridSpec, load_grid_file, load_results, parse_axis, run_sweep
 
 TESTS = Path(__file__).resolve().parent
 
@@ -69,14 +68,14 @@ FAKE = "test_sweep:FakeFamily"
 
 #: Registers the three commands on the real app (as cli/app.py will) and the fake family.
 REGISTER = (
-    "import sys; sys.path.insert(0, {tests!r});"
-    "from gainsynth import certify as c; c.FAMILIES['fake'] = {fake!r};"
+    f"import sys; sys.path.insert(0, {str(TESTS)!r});"
+    f"from gainsynth import certify as c; c.FAMILIES['fake'] = {FAKE!r};"
     "from gainsynth.cli.app import app, main;"
     "import gainsynth.cli.sweep as s, gainsynth.cli.report as r, gainsynth.cli.check as k;"
-    "names = {{x.name for x in app.registered_commands}};"
+    "names = {x.name for x in app.registered_commands};"
     "[app.command(n)(f) for n, f in (('sweep', s.sweep), ('report', r.report), ('check', k.check)) if n not in names];"
     "main()"
-).format(tests=str(TESTS), fake=FAKE)
+)
 
 
 def register_commands():
@@ -133,7 +132,7 @@ def test_log_range_is_geometric():
     a = parse_axis("k3", "0.1:10:log8")
     assert a.kind == "log" and a.log_scale and len(a.values) == 8
     assert a.values[0] == 0.1 and a.values[-1] == 10.0
-    ratios = [b / x for x, b in zip(a.values, a.values[1:])]
+    ratios = [b / x for x, b in zip(a.values, a.values[1:], strict=False)]
     assert max(ratios) == pytest.approx(min(ratios), rel=1e-9)
 
 

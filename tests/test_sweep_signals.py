@@ -82,7 +82,7 @@ def start_sweep(tmp_path: Path) -> tuple[subprocess.Popen, Path, Path]:
         if results.exists() and results.read_bytes().count(b"\n") >= 2:
             return proc, out, grid
         if proc.poll() is not None:
-            pytest.fail(f"sweep ended before the signal: {proc.stderr.read().decode()}")
+            pytest.fail(f"sweep ended before the signal: {proc.communicate()[1].decode()}")
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
     pytest.fail("sweep produced no results in time")
