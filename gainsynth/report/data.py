@@ -1,0 +1,204 @@
+"""Sweep records arranged for the report: loading, re-derived verdicts, the n-d grid, projections."""
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gainsynth.errors import BadInputError
+from gainsynth.sweep import RESULTS_FILE, SPEC_FILE, Axis, GridSpec, load_results
+from gainsynth.sweep.evidence import RowVerdict, row_verdicts
+
+__all__ = ["BOUND_FIELDS", "LABELS", "VERDICT_STYLE", "Grid", "bound_methods", "checked", "contradictions",
+           "load_sweep", "parse_slice"]
+
+#: Verdict -> (code, colour, label).  Codes order "best":
+#: certified > unknown > error > contradicted > infeasible.
+VERDICT_STYLE = {
+    "missing": (0, "#f0f0f0", "not computed"),
+    "infeasible": (1, "#d7301f", "infeasible"),
+    "contradicted": (2, "#111111", "contradicted by its evidence"),
+    "error": (3, "#6a51a3", "error"),
+    "unknown": (4, "#fdbb2d", "unknown"),
+    "certified": (5, "#1a9850", "certified"),
+}
+_CODE_TO_VERDICT = {v[0]: k for k, v in VERDICT_STYLE.items()}
+#: Bound fields drawn as heatmaps, with their labels.
+BOUND_FIELDS = (("S_norm", "certified bound on ‖S‖"), ("Z_norm", "certified bound on ‖Z‖"))
+LABELS = {"k1": "k₁", "k2": "k₂", "k3": "k₃", "k4": "k₄", "L": "L (‖ξ‖ ≤ L)", "L_dot": "L̇ (‖ξ̇‖ ≤ L̇)"}
+#: Tick labels for every grid value when an axis has at most this many values.
+_ANNOTATE_MAX = 12
+#: In-memory key of a record's re-derived verdicts (never written).
+_CHECKED = "_rederived"
+
+
+# ----------------------------------------------------------------------------- loading
+def load_sweep(out: Path) -> tuple[GridSpec, list[dict]]:
+    """Spec and records (sorted by index) of sweep directory ``out``.
+
+    Raises
+    ------
+    BadInputError
+        ``out`` is not a sweep directory, or its files are inconsistent.
+    """
+    out = Path(out)
+    spec_path = out / SPEC_FILE
+    if not out.is_dir():
+        raise BadInputError(f"{out} is not a directory")
+    if not spec_path.exists():
+        raise BadInputError(f"{out} is not a sweep directory: {SPEC_FILE} is missing")
+    try:
+        spec = GridSpec.from_json(json.loads(spec_path.read_text(encoding="utf-8")))
+    except (OSError, ValueError) as exc:
+        raise BadInputError(f"cannot read {spec_path}: {exc}") from None
+    loaded = load_results(out / RESULTS_FILE, spec)
+    return spec, [loaded.records[i] for i in sorted(loaded.records)]
+
+
+def _method_key(m: str) -> str:
+    return m.replace("-", "_")
+
+
+def checked(rec: dict) -> dict[str, RowVerdict]:
+    """The record's verdicts re-derived from its evidence (computed once, kept in memory)."""
+    c = rec.get(_CHECKED)
+    if c is None:
+        c = rec[_CHECKED] = row_verdicts(rec)
+    return c
+
+
+def _verdict(rec: dict, method: str) -> str:
+    """The verdict shown for ``method``: re-derived from evidence, or ``contradicted``."""
+    v = checked(rec).get(_method_key(method))
+    return "missing" if v is None else v.shown
+
+
+def contradictions(records: Sequence[dict]) -> list[tuple[dict, RowVerdict]]:
+    """Every (record, method verdict) whose stored verdict its evidence does not support."""
+    return [(r, v) for r in records for v in checked(r).values() if v.contradicted]
+
+
+def _number(rec: dict, method: str, name: str) -> float:
+    v = rec.get("methods", {}).get(_method_key(method), {}).get(name)
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else math.nan
+
+
+def bound_methods(spec: GridSpec, records: Sequence[dict]) -> list[str]:
+    """Methods that reported an ||S|| or ||Z|| bound on at least one certified point."""
+    out = []
+    for m in spec.methods:
+        if any(_verdict(r, m) == "certified" and any(math.isfinite(_number(r, m, f)) for f, _ in BOUND_FIELDS)
+               for r in records):
+            out.append(m)
+    return out
+
+
+# ----------------------------------------------------------------------------- grids
+def _nearest_index(axis: Axis, value: float) -> int:
+    vals = np.asarray(axis.values)
+    if axis.log_scale and value > 0:
+        return int(np.argmin(np.abs(np.log(vals) - math.log(value))))
+    return int(np.argmin(np.abs(vals - value)))
+
+
+def parse_slice(spec: GridSpec, items: Sequence[str] | dict | None) -> dict[str, float]:
+    """``["k2=1", "L=0.5"]`` -> ``{"k2": 1.0, "L": 0.5}``, validated against the swept quantities."""
+    if not items:
+        return {}
+    pairs = items.items() if isinstance(items, dict) else [_split_eq(s) for s in items]
+    out = {}
+    swept = [a.name for a in spec.swept]
+    for name, value in pairs:
+        if name not in swept:
+            raise BadInputError(f"--slice {name}: not a swept quantity (swept: {', '.join(swept) or 'none'})")
+        try:
+            out[name] = float(value)
+        except (TypeError, ValueError):
+            raise BadInputError(f"--slice {name}={value!r}: not a number") from None
+    return out
+
+
+def _split_eq(s: str) -> tuple[str, str]:
+    if "=" not in s:
+        raise BadInputError(f"--slice {s!r}: expected NAME=VALUE")
+    k, v = s.split("=", 1)
+    return k.strip(), v.strip()
+
+
+class Grid:
+    """The records of a sweep arranged on the swept axes (an n-d array of indices)."""
+
+    def __init__(self, spec: GridSpec, records: Sequence[dict]) -> None:
+        self.spec = spec
+        self.axes = list(spec.swept)
+        shape = tuple(len(a.values) for a in self.axes)
+        self.record_at = np.full(shape if shape else (1,), -1, dtype=int)
+        self.records = list(records)
+        pos = {a.name: {repr(v): i for i, v in enumerate(a.values)} for a in self.axes}
+        for r_i, rec in enumerate(self.records):
+            vals = {**rec["gains"], **rec["disturbance"]}
+            idx = tuple(pos[a.name][repr(float(vals[a.name]))] for a in self.axes)
+            self.record_at[idx if idx else (0,)] = r_i
+
+    def verdict_codes(self, method: str) -> np.ndarray:
+        codes = np.zeros(self.record_at.shape, dtype=int)
+        for idx, r_i in np.ndenumerate(self.record_at):
+            if r_i >= 0:
+                codes[idx] = VERDICT_STYLE.get(_verdict(self.records[r_i], method), VERDICT_STYLE["error"])[0]
+        return codes
+
+    def numbers(self, method: str, name: str, certified_only: bool = True) -> np.ndarray:
+        vals = np.full(self.record_at.shape, np.nan)
+        for idx, r_i in np.ndenumerate(self.record_at):
+            if r_i >= 0:
+                rec = self.records[r_i]
+                if not certified_only or _verdict(rec, method) == "certified":
+                    vals[idx] = _number(rec, method, name)
+        return vals
+
+    def project(self, arr: np.ndarray, keep: tuple[int, int] | tuple[int], slice_at: dict[str, float],
+                best: str) -> np.ndarray:
+        """Reduce ``arr`` to the axes ``keep``: fix sliced axes, take the best over the rest.
+
+        ``best`` is ``"max"`` (verdict codes) or ``"min"`` (bounds, NaN-aware).
+        """
+        index: list[Any] = []
+        for i, a in enumerate(self.axes):
+            if i in keep:
+                index.append(slice(None))
+            elif a.name in slice_at:
+                index.append(_nearest_index(a, slice_at[a.name]))
+            else:
+                index.append(slice(None))
+        sub = arr[tuple(index)]
+        # axes of ``sub``: the kept ones and the un-sliced others, in original order
+        remaining = [i for i, a in enumerate(self.axes) if i in keep or a.name not in slice_at]
+        reduce_axes = tuple(j for j, i in enumerate(remaining) if i not in keep)
+        if reduce_axes:
+            if best == "max":
+                sub = sub.max(axis=reduce_axes)
+            else:
+                with np.errstate(all="ignore"):
+                    allnan = np.all(np.isnan(sub), axis=reduce_axes)
+                    sub = np.where(allnan, np.nan, np.nanmin(np.where(np.isnan(sub), np.inf, sub), axis=reduce_axes))
+        kept_order = [i for i in remaining if i in keep]
+        if len(kept_order) == 2 and kept_order != list(keep):
+            sub = sub.T
+        return sub
+
+    def projection_text(self, keep: Sequence[int], slice_at: dict[str, float], how: str = "best verdict") -> str:
+        """Human sentence: what happened to the axes not in ``keep`` (``how``: what is taken over them)."""
+        parts = []
+        for i, a in enumerate(self.axes):
+            if i in keep:
+                continue
+            if a.name in slice_at:
+                v = a.values[_nearest_index(a, slice_at[a.name])]
+                parts.append(f"slice {a.name} = {v:.4g}")
+            else:
+                parts.append(f"{how} over {a.name} ∈ [{a.values[0]:.4g}, {a.values[-1]:.4g}] ({len(a.values)} values)")
+        return "; ".join(parts)
