@@ -11,7 +11,7 @@ import sys
 import time
 
 from gainsynth import symbolic
-from gainsynth.families import prop1
+from gainsynth.families import prop1_lmi as prop1
 from gainsynth.gains import PAPER_L, Gains
 
 

@@ -106,7 +106,7 @@ def timed_sweep(spec: GridSpec, label: str, kind: str, workers: int, tmp: Path) 
 
 
 def naive_loop(spec: GridSpec, tmp: Path) -> dict:
-    from gainsynth.certify import certify
+    from gainsynth.pipeline import flat_options, run_methods
     from gainsynth.gains import Disturbance, Gains
     pts = list(spec.points())
     _warm(list(spec.methods), spec.require, spec.options)      # symbolic proofs etc. stay cached
@@ -122,7 +122,7 @@ def naive_loop(spec: GridSpec, tmp: Path) -> dict:
         d = Disturbance(p.values["L"], p.values["L_dot"])
         for m in spec.methods:
             t = time.perf_counter()
-            certify(g, d, methods=(m,), require=m, options=spec.options)
+            run_methods(g, d, methods=(m,), require=m, options=flat_options(spec.options, (m,), strict=False))
             per[m].append(time.perf_counter() - t)
     dt = time.perf_counter() - t0
     if _saved_cache is None:

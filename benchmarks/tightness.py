@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from gainsynth.certify import certify
+from gainsynth.pipeline import run_methods
 from gainsynth.gains import Disturbance, Gains
 from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
 
@@ -28,7 +28,7 @@ def main() -> None:
           f"{'Z cert':>7} {'Z sim':>7} {'Z/sim':>6} {'Z/floor':>7} {'viol':>4} {'s':>5}")
     for k in GAIN_SETS:
         t0 = time.perf_counter()
-        rep = certify(Gains(*k), d, methods="ellipsoid")
+        rep = run_methods(Gains(*k), d, methods="ellipsoid")
         r = rep.results["ellipsoid"]
         if not r.certified:
             print(f"{str(k):<22} not certified: {r.reason[:60]}")

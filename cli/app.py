@@ -1,211 +1,282 @@
 """Typer application: one sub-command per user job.
 
-Exit codes: 0 success / certified, 1 not certified (infeasible or unknown)
-or a failed check, 2 bad input.  Errors are one line on stderr, never a
-traceback.
+Exit codes (every command): 0 success / certified, 1 not certified or a failed check,
+2 bad input (one line on stderr), 3 internal error (one line; ``--debug`` shows the
+traceback), 130 / 143 interrupted by SIGINT / SIGTERM.
 """
 from __future__ import annotations
 
 import json
 import math
 import sys
+import traceback
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
-from gainsynth.errors import BadInputError, GainsynthError
+from gainsynth import __version__
+from gainsynth.errors import BadInputError, CrossCheckViolation, GainsynthError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+#: Exit codes, one meaning each.
+EXIT_OK, EXIT_NEGATIVE, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 2, 3, 130, 143
+
+app = typer.Typer(add_completion=True, no_args_is_help=True, pretty_exceptions_enable=False,
+                  rich_markup_mode=None, context_settings={"help_option_names": ["-h", "--help"]},
                   help="Checkable stability certificates for super-twisting gains.")
 
+_STATE = {"debug": False}
 
-def fail(msg: str, code: int = 2) -> None:
+
+def fail(msg: str, code: int = EXIT_BAD_INPUT) -> None:
+    """Print ``error: msg`` on stderr and exit with ``code`` (default: bad input)."""
     typer.echo(f"error: {msg}", err=True)
     raise typer.Exit(code)
 
 
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"gainsynth {__version__}")
+        raise typer.Exit(0)
+
+
 @app.callback()
-def _root() -> None:
-    """gainsynth: certify, explain, simulate, sweep, check."""
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                 help="Print the version and exit."),
+    debug: bool = typer.Option(False, "--debug", help="Show the traceback of an internal error."),
+) -> None:
+    """gainsynth: certify, explain, verify, search, simulate, sweep, report, check.
+
+    Exit codes: 0 success/certified, 1 not certified or a failed check, 2 bad input,
+    3 internal error, 130/143 interrupted.
+    """
+    _STATE["debug"] = debug
 
 
-def _gains(k):
+def parse_gains(k):
+    """Gains from the four strings of ``--k`` (BadInputError names the bad one)."""
     from gainsynth.gains import Gains
     if k is None:
-        fail("give the four gains: --k K1 K2 K3 K4")
+        raise BadInputError("give the four gains: --k K1 K2 K3 K4")
     given = [v for v in k if not str(v).startswith("--")]
     if len(given) < 4:
-        fail(f"--k needs four numbers k1 k2 k3 k4, got {len(given)}")
+        raise BadInputError(f"--k needs four numbers k1 k2 k3 k4, got {len(given)}")
     return Gains.from_sequence(k)
 
 
-def _disturbance(L, L_dot):
+def disturbance_bound(L, L_dot):
+    """The disturbance bounds from ``--L`` / ``--L-dot`` (paper's defaults where omitted)."""
     from gainsynth.gains import Disturbance
     return Disturbance.with_defaults(L, L_dot)
 
 
+def _float_option(name: str, value: str | None) -> float | None:
+    if value is None:
+        return None
+    try:
+        return float(value)
+    except ValueError:
+        raise BadInputError(f"{name} must be a number, got {value!r}") from None
+
+
+def method_options_from_flags(names, *, gamma=None, beta=None, solver=None, x0=None) -> dict:
+    """Per-method options from the certify/explain flags: each flag reaches only its method.
+
+    A flag for a method that is not run is refused (it would have no effect).
+    """
+    from gainsynth.pipeline import flat_options
+    flags = {"gamma": gamma, "beta": beta, "solver": solver, "x0": None if x0 is None else tuple(x0)}
+    try:
+        return flat_options({k: v for k, v in flags.items() if v is not None}, names)
+    except BadInputError as exc:
+        raise BadInputError(str(exc).replace("option solver", "option --prop1-solver")
+                            .replace("option ", "option --", 1)) from None
+
+
+K_OPTION = typer.Option(None, "--k", metavar="K1 K2 K3 K4",
+                        help="Gains k1 k2 k3 k4 (k1, k3 > 0; k2, k4 >= 0; k2 = k4 = 0 is the classical STA).")
+
+
 @app.command()
 def certify(
-    k: Optional[tuple[str, str, str, str]] = typer.Option(None, "--k", help="Gains k1 k2 k3 k4 (k1, k3 > 0; k2, k4 >= 0)."),
-    method: List[str] = typer.Option(["all"], "--method", "-m", help="prop1, ellipsoid, finite-time or all (repeatable)."),
-    require: Optional[str] = typer.Option(None, "--require", help="Method that decides the exit code (default ellipsoid, or the only method run)."),
-    gamma: float = typer.Option(1.0, "--gamma", help="Proposition 1's decay rate gamma > 0."),
-    beta: float = typer.Option(1.0, "--beta", help="Proposition 1's beta > 0."),
-    L: Optional[float] = typer.Option(None, "--L", help="Disturbance bound ||xi|| <= L (default: paper's 0.35*sqrt(3))."),
-    L_dot: Optional[float] = typer.Option(None, "--L-dot", help="Bound ||xi'|| <= L_dot (default: paper's 0.35*3.5*sqrt(3))."),
-    minimise: str = typer.Option("S", "--minimise", help="Ellipsoid objective: S or Z."),
-    x0: Optional[tuple[float, float, float, float, float, float]] = typer.Option(
-        None, "--x0", help="Initial state S1 S2 S3 Z1 Z2 Z3: entry time into the ellipsoid, finite-time T bound."),
-    solver: Optional[str] = typer.Option(None, "--prop1-solver", help="Also pose Prop. 1 to CLARABEL or SCS and show why its answer is rejected."),
-    no_sim: bool = typer.Option(False, "--no-sim", help="Skip the quick adversarial cross-check."),
+    k: tuple[str, str, str, str] | None = K_OPTION,
+    method: list[str] = typer.Option(["all"], "--method", "-m", metavar="METHOD",
+                                     help="prop1, ellipsoid, finite-time or all (repeatable)."),
+    require: str | None = typer.Option(None, "--require", metavar="METHOD",
+                                       help="Method that decides the exit code (default ellipsoid, "
+                                            "or the only method run)."),
+    gamma: float | None = typer.Option(None, "--gamma", help="prop1: decay rate gamma > 0 (default 1)."),
+    beta: float | None = typer.Option(None, "--beta", help="prop1: beta > 0 (default 1)."),
+    L: str | None = typer.Option(None, "--L", metavar="L",
+                                 help="Disturbance bound ||xi|| <= L (default: paper's 0.35*sqrt(3))."),
+    L_dot: str | None = typer.Option(None, "--L-dot", metavar="L_DOT",
+                                     help="Bound ||xi'|| <= L_dot (default: paper's 0.35*3.5*sqrt(3))."),
+    x0: tuple[float, float, float, float, float, float] | None = typer.Option(
+        None, "--x0", metavar="S1 S2 S3 Z1 Z2 Z3",
+        help="Initial state: entry time into the ellipsoid, finite-time T bound."),
+    solver: str | None = typer.Option(None, "--prop1-solver", metavar="SOLVER",
+                                      help="prop1: also pose it to CLARABEL or SCS and show why the "
+                                           "answer is rejected."),
+    no_sim: bool = typer.Option(False, "--no-sim", help="Skip the adversarial cross-check."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
-    save: Optional[Path] = typer.Option(None, "--save", help="Write a certificate file (re-check it with `gainsynth verify`)."),
+    save: Path | None = typer.Option(None, "--save", metavar="FILE",
+                                     help="Write a certificate file (re-check it with `gainsynth verify`)."),
 ) -> None:
-    """Certify gains: Proposition 1 (as printed), the attractive ellipsoid, finite-time convergence."""
-    from gainsynth.certify import certify as run_certify
-    from gainsynth.certify import resolve_methods
+    """Certify gains: the attractive ellipsoid, finite-time convergence, Proposition 1 (as printed).
 
-    gains = _gains(k)
-    dist = _disturbance(L, L_dot)
-    if minimise.upper() not in ("S", "Z"):
-        fail(f"--minimise must be S or Z, got {minimise!r}")
+    Exit 0 when the required method is certified and no certified bound was violated, 1 otherwise.
+    """
+    from gainsynth.pipeline import resolve_methods, run_methods
+
+    gains = parse_gains(k)
+    dist = disturbance_bound(_float_option("--L", L), _float_option("--L-dot", L_dot))
     names = resolve_methods(method)
     if require is None and len(names) == 1:
         require = names[0]
-    options = {"gamma": gamma, "beta": beta, "minimise": minimise.upper()}
-    if x0 is not None:
-        if not all(math.isfinite(v) for v in x0):
-            fail(f"--x0 must be finite, got {list(x0)}")
-        options["x0"] = tuple(float(v) for v in x0)
-    if solver:
-        options["solver"] = solver.upper()
+    options = method_options_from_flags(names, gamma=gamma, beta=beta, solver=solver, x0=x0)
     if save is not None:
-        _check_writable(save)
-    report = run_certify(gains, dist, methods=names, require=require, options=options,
-                         cross_check=not no_sim)
+        from gainsynth.certfile import check_save_target
+        check_save_target(save)
+    report = run_methods(gains, dist, methods=names, require=require, options=options, cross_check=not no_sim)
     if save is not None:
         from gainsynth.certfile import save_certificate
         save_certificate(report, save)
     if as_json:
-        typer.echo(json.dumps(report.to_json(), allow_nan=False, default=_json_default))
+        typer.echo(json.dumps(report.to_json(), allow_nan=False, default=json_default))
     else:
         from gainsynth.cli.render import certify_text
         typer.echo(certify_text(report))
         if save is not None:
             typer.echo(f"certificate written to {save}")
-    if report.cross_check is not None and report.cross_check.to_json().get("violations"):
-        raise typer.Exit(1)
-    raise typer.Exit(0 if report.passed else 1)
+    raise typer.Exit(EXIT_OK if report.passed else EXIT_NEGATIVE)
 
 
-def _json_default(o):
-    try:
-        import numpy as np
-        if isinstance(o, np.ndarray):
-            return o.tolist()
-        if isinstance(o, np.generic):
-            return o.item()
-    except ImportError:  # pragma: no cover
-        pass
+def json_default(o):
+    """JSON for numpy values; non-finite floats become null."""
+    import numpy as np
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
     if isinstance(o, float) and not math.isfinite(o):
         return None
     return str(o)
 
 
-def _check_writable(path: Path) -> None:
-    parent = path.expanduser().resolve().parent
-    if not parent.is_dir():
-        fail(f"cannot write {path}: directory {parent} does not exist")
-
-
 @app.command()
 def explain(
-    method: str = typer.Argument("prop1", help="Method to explain (prop1)."),
-    k: Optional[tuple[str, str, str, str]] = typer.Option(("30", "1", "0.5", "0.001"), "--k", help="Gains to substitute."),
-    gamma: float = typer.Option(1.0, "--gamma"),
-    beta: float = typer.Option(1.0, "--beta"),
-    L: Optional[float] = typer.Option(None, "--L"),
-    L_dot: Optional[float] = typer.Option(None, "--L-dot"),
+    method: str = typer.Argument("prop1", help="prop1, ellipsoid, finite-time or all."),
+    k: tuple[str, str, str, str] | None = typer.Option(("30", "1", "0.5", "0.001"), "--k",
+                                                        metavar="K1 K2 K3 K4", help="Gains to substitute."),
+    gamma: float | None = typer.Option(None, "--gamma", help="prop1: decay rate gamma > 0 (default 1)."),
+    beta: float | None = typer.Option(None, "--beta", help="prop1: beta > 0 (default 1)."),
+    L: str | None = typer.Option(None, "--L", metavar="L", help="Disturbance bound (default: paper's)."),
+    L_dot: str | None = typer.Option(None, "--L-dot", metavar="L_DOT", help="Bound on ||xi'|| (default: paper's)."),
 ) -> None:
     """Print the derivation and the proof with your gains substituted."""
-    from gainsynth.certify import family, resolve_methods
-    from gainsynth.gains import positive
+    from gainsynth.pipeline import family, method_options, resolve_methods
 
-    positive("gamma", gamma)
-    positive("beta", beta)
-    name = resolve_methods(method)[0]
-    typer.echo(family(name).explain(_gains(k), _disturbance(L, L_dot), gamma=gamma, beta=beta))
+    names = resolve_methods(method)
+    gains = parse_gains(k)
+    dist = disturbance_bound(_float_option("--L", L), _float_option("--L-dot", L_dot))
+    typed = method_options(names, method_options_from_flags(names, gamma=gamma, beta=beta))
+    texts = [family(n).explain(gains, dist, typed[n]) for n in names]
+    typer.echo("\n\n".join(texts))
 
 
 @app.command()
 def verify(
-    certificate: Path = typer.Argument(..., help="A file written by `gainsynth certify --save`."),
+    certificate: Path = typer.Argument(..., metavar="FILE", help="A file written by `gainsynth certify --save`."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    """Re-check a certificate file exactly, without any solver (exit 0 valid, 1 not)."""
-    from gainsynth.certfile import verify_file
+    """Re-derive every verdict of a certificate file from its evidence, without any solver.
 
-    res = verify_file(certificate)
+    Exit 0 when every stated verdict follows from the file's evidence and the required method
+    is certified; 1 otherwise: a claim that does not follow (listed), or a consistent file whose
+    required method is not certified.
+    """
+    from gainsynth.certfile import verify_certificate
+
+    res = verify_certificate(certificate)
     if as_json:
-        typer.echo(json.dumps(res))
+        typer.echo(json.dumps(res.to_json(), allow_nan=False))
     else:
-        for name, m in res["methods"].items():
-            state = ("valid" if m.get("passed") else "INVALID") if m.get("checked") else "not checkable"
-            typer.echo(f"{name:<12} {m.get('verdict'):<11} {state}: {m.get('detail')}")
-        for p in res["problems"]:
+        for name, m in res.methods.items():
+            state = "re-derived" if m.consistent else "DOES NOT FOLLOW"
+            typer.echo(f"{name:<12} file says {m.stated:<10} evidence gives {m.rederived.value:<10} "
+                       f"{state}: {m.detail}")
+        for p in res.problems:
             typer.echo(f"problem: {p}")
-        typer.echo("certificate valid" if res["passed"] else "certificate NOT valid")
-    raise typer.Exit(0 if res["passed"] else 1)
+        if res.passed:
+            typer.echo(f"certificate valid: every verdict re-derived from the evidence; {res.required} certified")
+        elif res.consistent:
+            typer.echo(f"certificate consistent (every verdict re-derived), but the required method "
+                       f"{res.required} is {res.required_verdict.value}: not certified")
+        else:
+            typer.echo("certificate NOT valid: a claim does not follow from the evidence")
+    raise typer.Exit(EXIT_OK if res.passed else EXIT_NEGATIVE)
 
 
-def _register_optional() -> None:
-    """Commands living in their own modules."""
-    import importlib
-    for mod, names in (("gainsynth.cli.simulate", ("simulate",)), ("gainsynth.cli.sweep", ("sweep",)),
-                       ("gainsynth.cli.report", ("report",)), ("gainsynth.cli.check", ("check",)),
-                       ("gainsynth.cli.search", ("search",))):
-        try:
-            m = importlib.import_module(mod)
-        except ModuleNotFoundError as exc:  # module not written yet
-            if exc.name != mod:
-                raise
-            continue
-        for n in names:
-            app.command(n)(getattr(m, n))
+def _register_commands() -> None:
+    """Commands living in their own modules (imported here: they import nothing heavy)."""
+    from gainsynth.cli.check import check
+    from gainsynth.cli.report import report
+    from gainsynth.cli.search import search
+    from gainsynth.cli.simulate import simulate
+    from gainsynth.cli.sweep import sweep
+    for fn in (simulate, sweep, report, check, search):
+        app.command(fn.__name__)(fn)
 
 
-_register_optional()
+_register_commands()
 
 
 # Typer vendors its own click; find its exception base without private imports.
 _ClickException = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
 
 
+def _internal(exc: BaseException) -> None:
+    if _STATE["debug"]:
+        traceback.print_exception(exc)
+    where = exc.__traceback__
+    while where is not None and where.tb_next is not None:
+        where = where.tb_next
+    at = f" (at {Path(where.tb_frame.f_code.co_filename).name}:{where.tb_lineno})" if where else ""
+    typer.echo(f"internal error: {type(exc).__name__}: {exc}{at}", err=True)
+    if not _STATE["debug"]:
+        typer.echo("hint: this is a bug in gainsynth, not a verdict; rerun with --debug for the traceback "
+                   "and report it", err=True)
+    sys.exit(EXIT_INTERNAL)
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Console entry point: one-line errors, exit 2 on bad input."""
+    """Console entry point: one-line errors and the exit codes of the module docstring."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    _STATE["debug"] = "--debug" in args
     try:
-        rv = app(args=argv, standalone_mode=False, prog_name="gainsynth")
+        rv = app(args=args, standalone_mode=False, prog_name="gainsynth")
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
     except typer.Abort:
         typer.echo("error: aborted", err=True)
-        sys.exit(130)
+        sys.exit(EXIT_SIGINT)
     except _ClickException as exc:
         if type(exc).__name__ == "NoArgsIsHelpError":
             typer.echo(exc.ctx.get_help() if getattr(exc, "ctx", None) else str(exc))
-            sys.exit(0)
+            sys.exit(EXIT_OK)
         param = getattr(exc, "param", None)
         where = f"{param.opts[0] if getattr(param, 'opts', None) else getattr(param, 'name', '')}: " if param else ""
         typer.echo(f"error: {where}{exc.format_message()}", err=True)
-        sys.exit(2)
+        sys.exit(EXIT_BAD_INPUT)
     except KeyboardInterrupt:
         typer.echo("error: interrupted", err=True)
-        sys.exit(130)
+        sys.exit(EXIT_SIGINT)
     except BadInputError as exc:
         typer.echo(f"error: {exc}", err=True)
-        sys.exit(2)
-    except GainsynthError as exc:
+        sys.exit(EXIT_BAD_INPUT)
+    except CrossCheckViolation as exc:
         typer.echo(f"error: {exc}", err=True)
-        sys.exit(1)
-    sys.exit(rv if isinstance(rv, int) else 0)
+        sys.exit(EXIT_NEGATIVE)
+    except (GainsynthError, Exception) as exc:
+        _internal(exc)
+    sys.exit(rv if isinstance(rv, int) else EXIT_OK)

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import textwrap
 
-from gainsynth.certify import CertifyReport
+from gainsynth.pipeline import CertifyReport
 
 
 def _fmt(x) -> str:

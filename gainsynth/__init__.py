@@ -2,16 +2,78 @@
 
 The pipeline reads one way::
 
-    closed_loop -> symbolic (decomposition) -> families (LMI family) -> solve
-    -> verify -> simulation (cross-check) -> report
+    closed_loop -> symbolic (decomposition) -> families (certificate family) -> solve
+    -> verify (float + exact re-check) -> simulation (cross-check) -> report
+
+Public API (everything below is importable as ``gainsynth.<name>``; heavy modules load
+on first use, so ``import gainsynth`` stays light):
+
+Certify and verify
+    certify, CertifyReport, MethodResult, Verdict, Recheck,
+    save_certificate, verify_certificate, CertificateCheck
+Options (one frozen dataclass per method)
+    EllipsoidOptions, FiniteTimeOptions, Prop1Options
+Value types
+    Gains, Disturbance (the bounds ||xi|| <= L, ||xi'|| <= L_dot)
+Explore
+    run_sweep, GridSpec, search_gains, simulate, cross_check, CertifiedBounds, run_circuit
+Errors
+    GainsynthError, BadInputError, CrossCheckViolation
 
 Everything is importable without the CLI (``gainsynth.cli``).
+
+Examples
+--------
+>>> import gainsynth
+>>> report = gainsynth.certify((30, 1, 0.5, 0.001), sim=False)
+>>> report.passed
+True
 """
 from __future__ import annotations
 
+import importlib
 from pathlib import Path as _Path
+from typing import Any
 
 __version__ = "0.1.0"
+
+from gainsynth.errors import BadInputError, CrossCheckViolation, GainsynthError  # noqa: E402
+from gainsynth.families.base import MethodResult, Recheck, Verdict  # noqa: E402
+from gainsynth.gains import Disturbance, Gains  # noqa: E402
+from gainsynth.pipeline import CertifyReport, certify  # noqa: E402
+
+#: Public names loaded on first use: name -> module.
+_LAZY = {
+    "save_certificate": "gainsynth.certfile",
+    "verify_certificate": "gainsynth.certfile",
+    "CertificateCheck": "gainsynth.certfile",
+    "EllipsoidOptions": "gainsynth.families.ellipsoid",
+    "FiniteTimeOptions": "gainsynth.families.finite_time",
+    "Prop1Options": "gainsynth.families.prop1",
+    "run_sweep": "gainsynth.sweep",
+    "GridSpec": "gainsynth.sweep",
+    "search_gains": "gainsynth.search",
+    "simulate": "gainsynth.simulation",
+    "cross_check": "gainsynth.simulation",
+    "CertifiedBounds": "gainsynth.simulation",
+    "run_circuit": "gainsynth.circuit",
+}
+
+__all__ = ["__version__", "certify", "CertifyReport", "MethodResult", "Verdict", "Recheck", "Gains",
+           "Disturbance", "GainsynthError", "BadInputError", "CrossCheckViolation", *_LAZY]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'gainsynth' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 # The Typer app lives in the top-level folder ``cli/`` of the source tree and is installed
 # as ``gainsynth/cli`` (pyproject's package-dir).  Run from a source checkout (tests, a

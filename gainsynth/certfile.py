@@ -1,29 +1,42 @@
-"""Certificate files: everything needed to re-check a verdict without any solver.
+"""Certificate files: the evidence for each verdict, re-checkable without any solver.
 
 Format (JSON)::
 
     {"format": "gainsynth-certificate/1", "tool": {...}, "gains": {...},
-     "gains_exact": {"k1": "30", ...}, "disturbance": {...},
-     "methods": {name: {"verdict": ..., "data": {... exact rationals as "p/q" strings ...}}},
+     "gains_exact": {"k1": "30", ...}, "disturbance": {...}, "required": "ellipsoid",
+     "passed": true,
+     "methods": {name: {"verdict": ..., "reason": ..., "data": {... exact rationals "p/q" ...}}},
      "digest": "sha256 of the canonical JSON of everything above"}
 
-``verify_file`` re-checks each method's data with that family's exact
-checker (``verify_data``) and checks the digest, so an edited file fails
-even where the edit happens to leave a valid certificate.
+The verdicts, ``required`` and ``passed`` in a file are *claims*.  :func:`verify_certificate`
+re-derives each method's verdict from its ``data`` alone (the family's exact checker:
+``certified`` only if the certificate re-checks, ``infeasible`` only if the proof re-checks,
+otherwise ``unknown``), recomputes ``passed``, and fails the file if any claim differs.
+
+The digest is a checksum against accidental damage (truncation, a stray edit). It is not a
+signature: anyone can recompute it, so it proves nothing about who wrote the file.  What
+makes a file trustworthy is the re-derivation, not the digest.
 """
 from __future__ import annotations
 
 import hashlib
 import json
+from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
 from gainsynth import __version__
+from gainsynth._io import atomic_write, check_writable
 from gainsynth.errors import BadInputError
+from gainsynth.families.base import Recheck, Verdict
 from gainsynth.gains import Disturbance, Gains
 
+__all__ = ["FORMAT", "digest", "certificate_payload", "save_certificate", "load_certificate",
+           "rederive", "MethodCheck", "CertificateCheck", "verify_certificate"]
+
 FORMAT = "gainsynth-certificate/1"
+GAIN_NAMES = ("k1", "k2", "k3", "k4")
 
 
 def _canonical(payload: dict) -> bytes:
@@ -31,83 +44,233 @@ def _canonical(payload: dict) -> bytes:
 
 
 def digest(payload: dict) -> str:
+    """SHA-256 of the canonical JSON of ``payload`` (an accidental-damage checksum)."""
     return hashlib.sha256(_canonical(payload)).hexdigest()
 
 
 def certificate_payload(report) -> dict:
-    """Build the file content (without digest) from a CertifyReport."""
-    from gainsynth.certify import family
+    """The file content (without digest) of a :class:`~gainsynth.pipeline.CertifyReport`."""
+    from gainsynth.pipeline import family
     methods = {}
     for name, res in report.results.items():
-        fam = family(name)
-        data_fn = getattr(fam, "certificate_data", None)
-        data = data_fn(res, report.gains, report.disturbance) if data_fn else None
+        data = family(name).certificate_data(res, report.gains, report.disturbance)
         methods[name] = {"verdict": res.verdict.value, "reason": res.reason, "data": data}
     g = report.gains
     return {
         "format": FORMAT,
         "tool": {"name": "gainsynth", "version": __version__},
         "gains": g.to_json(),
-        "gains_exact": {k: str(q) for k, q in zip(("k1", "k2", "k3", "k4"), g.as_fractions())},
+        "gains_exact": {k: str(q) for k, q in zip(GAIN_NAMES, g.as_fractions())},
         "disturbance": {"L": report.disturbance.L, "L_dot": report.disturbance.L_dot},
         "required": report.required,
+        "passed": report.passed,
         "methods": methods,
     }
 
 
-def save_certificate(report, path: Path) -> dict:
+def save_certificate(report, path: str | Path) -> dict:
+    """Write ``report``'s certificate file atomically and return its content.
+
+    Raises
+    ------
+    BadInputError
+        ``path`` is a directory or its folder does not exist (nothing is written).
+    """
     payload = certificate_payload(report)
     doc = dict(payload, digest=digest(payload))
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
-    tmp.replace(path)
+    atomic_write(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
     return doc
 
 
-def load_certificate(path: Path) -> dict:
+def load_certificate(path: str | Path) -> dict:
+    """Read a certificate file (format and fields checked, nothing re-derived yet).
+
+    Raises
+    ------
+    BadInputError
+        Missing file, a directory, not UTF-8, not JSON, or not a gainsynth certificate.
+    """
     path = Path(path)
+    if path.is_dir():
+        raise BadInputError(f"{path} is a directory, not a certificate file")
     if not path.is_file():
         raise BadInputError(f"certificate file {path} does not exist")
     try:
-        doc = json.loads(path.read_text())
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise BadInputError(f"{path}: not a text (UTF-8) file (byte {exc.start})") from None
+    except OSError as exc:
+        raise BadInputError(f"cannot read {path}: {exc.strerror}") from None
+    try:
+        doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise BadInputError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise BadInputError(f"{path}: not a gainsynth certificate (format must be {FORMAT!r})")
-    for field in ("gains_exact", "disturbance", "methods", "digest"):
-        if field not in doc:
-            raise BadInputError(f"{path}: missing field {field!r}")
+    for name in ("gains_exact", "disturbance", "methods", "digest", "required"):
+        if name not in doc:
+            raise BadInputError(f"{path}: missing field {name!r}")
+    if not isinstance(doc["methods"], dict) or not doc["methods"]:
+        raise BadInputError(f"{path}: field 'methods' must be a non-empty object")
     return doc
 
 
-def verify_file(path: Path) -> dict:
-    """Re-check a certificate file; returns a JSON-ready summary with ``passed``."""
-    from gainsynth.certify import family
-    doc = load_certificate(path)
-    payload = {k: v for k, v in doc.items() if k != "digest"}
-    out: dict[str, Any] = {"file": str(path), "methods": {}, "problems": []}
-    if digest(payload) != doc["digest"]:
-        out["problems"].append("digest mismatch: the file was modified after it was written")
+def rederive(method: str, data: Any, gains: Gains, disturbance: Disturbance) -> Recheck:
+    """The verdict that ``method``'s stored ``data`` supports on its own (exact, no solver).
+
+    Parameters
+    ----------
+    method : str
+        A registered method name.
+    data : dict or None
+        What the family's ``certificate_data`` stored; ``None`` supports only ``unknown``.
+    gains, disturbance
+        What the verdict is about (the data must match them).
+
+    Returns
+    -------
+    Recheck
+        ``.verdict`` and ``.detail``.
+    """
+    from gainsynth.pipeline import family
+    if data is None:
+        return Recheck(Verdict.UNKNOWN, "no re-checkable evidence stored")
+    return family(method).verify_data(data, gains, disturbance)
+
+
+@dataclass(frozen=True)
+class MethodCheck:
+    """One method of a certificate file: the stated verdict against the re-derived one."""
+
+    method: str
+    stated: str
+    rederived: Verdict
+    detail: str
+
+    @property
+    def consistent(self) -> bool:
+        """True when the file states exactly the verdict its evidence supports."""
+        return self.stated == self.rederived.value
+
+    def to_json(self) -> dict:
+        return {"stated": self.stated, "rederived": self.rederived.value, "consistent": self.consistent,
+                "detail": self.detail}
+
+
+@dataclass
+class CertificateCheck:
+    """Result of :func:`verify_certificate`.
+
+    Attributes
+    ----------
+    file : str
+    methods : dict of str to MethodCheck
+    required : str
+        The method the file names as deciding.
+    consistent : bool
+        Every claim of the file (verdicts, ``required``, ``passed``, digest) follows from its
+        evidence.
+    passed : bool
+        Consistent, and the required method re-derived ``certified``.
+    problems : list of str
+        The claims that do not follow, one line each.
+    """
+
+    file: str
+    methods: dict[str, MethodCheck] = field(default_factory=dict)
+    required: str = ""
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def required_verdict(self) -> Verdict:
+        m = self.methods.get(self.required)
+        return m.rederived if m is not None else Verdict.UNKNOWN
+
+    @property
+    def consistent(self) -> bool:
+        return not self.problems
+
+    @property
+    def passed(self) -> bool:
+        return self.consistent and self.required_verdict is Verdict.CERTIFIED
+
+    def to_json(self) -> dict:
+        return {"file": self.file, "required": self.required, "required_verdict": self.required_verdict.value,
+                "methods": {n: m.to_json() for n, m in self.methods.items()},
+                "problems": list(self.problems), "consistent": self.consistent, "passed": self.passed}
+
+    def __repr__(self) -> str:
+        return (f"CertificateCheck({self.file!r}, required={self.required} "
+                f"{self.required_verdict.value}, problems={len(self.problems)}, passed={self.passed})")
+
+
+def _subject(doc: dict, path: Path) -> tuple[Gains, Disturbance]:
     try:
-        kq = tuple(Fraction(doc["gains_exact"][k]) for k in ("k1", "k2", "k3", "k4"))
+        kq = tuple(Fraction(str(doc["gains_exact"][k])) for k in GAIN_NAMES)
         gains = Gains(*(float(q) for q in kq))
-        dist = Disturbance(L=float(doc["disturbance"]["L"]), L_dot=doc["disturbance"].get("L_dot"))
-    except (KeyError, ValueError, ZeroDivisionError, TypeError) as exc:
+        d = doc["disturbance"]
+        dist = Disturbance(L=float(d["L"]), L_dot=None if d.get("L_dot") is None else float(d["L_dot"]))
+    except (KeyError, ValueError, ZeroDivisionError, TypeError, OverflowError) as exc:
         raise BadInputError(f"{path}: bad gains or disturbance ({exc})") from None
+    if gains.as_fractions() != kq:
+        raise BadInputError(f"{path}: gains_exact must be the decimal values of the gains")
+    return gains, dist
+
+
+def verify_certificate(path: str | Path) -> CertificateCheck:
+    """Re-derive every verdict of a certificate file from its evidence alone.
+
+    No solver is imported.  A method passes only if the verdict the file states equals the
+    verdict its data supports; ``required`` must name a method in the file and ``passed`` must
+    equal the recomputed value.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    CertificateCheck
+        ``.passed`` is True only if every claim re-derives and the required method is
+        ``certified``.
+
+    Raises
+    ------
+    BadInputError
+        The file is missing, unreadable or not a certificate file at all.
+    """
+    from gainsynth.pipeline import FAMILIES
+    p = Path(path)
+    doc = load_certificate(p)
+    gains, dist = _subject(doc, p)
+    out = CertificateCheck(file=str(p), required=str(doc["required"]))
+    payload = {k: v for k, v in doc.items() if k != "digest"}
+    if digest(payload) != doc["digest"]:
+        out.problems.append("digest mismatch: the file was damaged or edited after it was written")
+    floats = doc.get("gains")
+    if isinstance(floats, dict) and any(floats.get(k) != v for k, v in gains.to_json().items()):
+        out.problems.append("the float gains differ from gains_exact")
     for name, m in doc["methods"].items():
-        fam = family(name)
-        check = getattr(fam, "verify_data", None)
-        if m.get("data") is None or check is None:
-            out["methods"][name] = {"verdict": m.get("verdict"), "checked": False,
-                                    "detail": "no re-checkable data for this verdict"}
+        if name not in FAMILIES:
+            out.problems.append(f"unknown method {name!r} in the file")
             continue
-        ok, detail = check(m["data"], gains, dist, claimed=m.get("verdict"))
-        out["methods"][name] = {"verdict": m.get("verdict"), "checked": True, "passed": ok, "detail": detail}
-        if not ok:
-            out["problems"].append(f"{name}: {detail}")
-    checked = [m for m in out["methods"].values() if m.get("checked")]
-    if not checked:
-        out["problems"].append("nothing in the file could be re-checked")
-    out["passed"] = not out["problems"]
+        stated = str(m.get("verdict")) if isinstance(m, dict) else "missing"
+        rc = rederive(name, m.get("data") if isinstance(m, dict) else None, gains, dist)
+        mc = MethodCheck(name, stated, rc.verdict, rc.detail)
+        out.methods[name] = mc
+        if not mc.consistent:
+            out.problems.append(f"{name}: the file says {stated}, its evidence supports {rc.verdict.value} "
+                                f"({rc.detail})")
+    if out.required not in out.methods:
+        out.problems.append(f"required method {out.required!r} is not among the file's methods")
+    stated_passed = doc.get("passed")
+    recomputed = out.required_verdict is Verdict.CERTIFIED
+    if stated_passed is not None and stated_passed != recomputed:
+        out.problems.append(f"the file says passed = {str(stated_passed).lower()}, the evidence gives "
+                            f"{str(recomputed).lower()}")
     return out
+
+
+def check_save_target(path: str | Path) -> Path:
+    """Fail early, before any work, when a certificate cannot be written to ``path``."""
+    return check_writable(path)

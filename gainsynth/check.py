@@ -54,7 +54,7 @@ def limit_source(key: str, require: str) -> str:
 
     The built-in provider (ellipsoid for ``max_S_norm``/``max_Z_norm``,
     finite-time for ``max_T_bound``), or the required method when that is a
-    plug-in family registered in :data:`gainsynth.certify.FAMILIES`.
+    plug-in family registered in :data:`gainsynth.pipeline.FAMILIES`.
     """
     return LIMITS[key][1] if require in BUILTIN_METHODS else require
 
@@ -181,7 +181,7 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
         or missing field, a wrong type or a value out of range (gain set name,
         field and line).
     """
-    from gainsynth.certify import resolve_methods
+    from gainsynth.pipeline import resolve_methods
     from gainsynth.sweep import read_toml
 
     path = Path(path)
@@ -305,14 +305,15 @@ def check_gainset(spec: GainSetSpec, *, min_margin: float | None = None) -> Gain
     ``min_margin`` (the command line's) and the gain set's own apply
     together: the stricter one wins.
     """
-    from gainsynth.certify import certify
+    from gainsynth.pipeline import flat_options, resolve_methods, run_methods
     from gainsynth.sweep import key_numbers
 
     res = GainSetResult(spec)
     t0 = time.perf_counter()
     try:
-        report = certify(spec.gains, spec.disturbance, methods=spec.methods, require=spec.require,
-                         options=spec.options)
+        names = resolve_methods(spec.methods)
+        report = run_methods(spec.gains, spec.disturbance, methods=names, require=spec.require,
+                             options=flat_options(spec.options, names, strict=False))
     except GainsynthError as exc:
         res.error = f"certification failed: {exc}"
         res.seconds = time.perf_counter() - t0

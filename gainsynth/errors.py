@@ -1,4 +1,11 @@
-"""Typed errors.  Every user-facing failure is one of these, with a one-line message."""
+"""Typed errors.  Every user-facing failure is one of these, with a one-line message.
+
+The CLI maps them to exit codes: :class:`BadInputError` -> 2 (the user can fix the input),
+:class:`CrossCheckViolation` -> 1 (a negative result), anything else -> 3 (an internal error,
+never confused with a negative verdict).
+"""
+
+__all__ = ["GainsynthError", "BadInputError", "CrossCheckViolation"]
 
 
 class GainsynthError(Exception):
@@ -7,14 +14,6 @@ class GainsynthError(Exception):
 
 class BadInputError(GainsynthError, ValueError):
     """Input that no method can work with (bad gains, bounds, options, files)."""
-
-
-class SolverError(GainsynthError):
-    """The numerical solver failed in a way that yields no verdict."""
-
-
-class VerificationError(GainsynthError):
-    """A certificate failed its independent re-check."""
 
 
 class CrossCheckViolation(GainsynthError):

@@ -14,7 +14,7 @@ def _mat(M) -> str:
 
 
 def explain_prop1(gains: Gains, disturbance: Disturbance, *, gamma: float = 1.0, beta: float = 1.0) -> str:
-    from gainsynth.families.prop1 import structural_proof, witness
+    from gainsynth.families.prop1_lmi import structural_proof, witness
 
     dec = symbolic.paper_decomposition()
     kq = gains.as_fractions()

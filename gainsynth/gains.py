@@ -50,6 +50,33 @@ def nonnegative(name: str, value: float) -> float:
     return v
 
 
+def initial_state(name: str, value) -> tuple[float, ...] | None:
+    """An initial state (S1, S2, S3, Z1, Z2, Z3) as 6 finite floats, or None.
+
+    Accepts a 6-sequence, a pair (S0, Z0) of 3-sequences or a mapping ``{"S": .., "Z": ..}``.
+
+    Raises
+    ------
+    BadInputError
+        Anything else, or a non-finite entry.
+    """
+    if value is None:
+        return None
+    try:
+        if isinstance(value, dict):
+            flat = [*value["S"], *value["Z"]]
+        elif len(value) == 2:
+            flat = [*value[0], *value[1]]
+        else:
+            flat = list(value)
+        out = tuple(_finite(name, v) for v in flat)
+    except (KeyError, TypeError):
+        out = ()
+    if len(out) != 6:
+        raise BadInputError(f"{name} must be 6 finite numbers S1 S2 S3 Z1 Z2 Z3 (or (S0, Z0)), got {value!r}")
+    return out
+
+
 @dataclass(frozen=True)
 class Gains:
     """Controller gains (k1, k2, k3, k4) of (43).

@@ -129,7 +129,7 @@ def search_gains(disturbance: Disturbance, *, k_bounds: dict, target_S: float | 
         if evals[0] >= budget:
             return math.inf
         evals[0] += 1
-        r = fam.certify(g, disturbance, minimise=minimise)
+        r = fam.certify(g, disturbance)
         if r.certified:
             c = r.certificate
             obj = c.S_norm if minimise == "S" else c.Z_norm

@@ -241,7 +241,7 @@ class GridSpec:
         BadInputError
             Unknown quantity or method, or a malformed range.
         """
-        from gainsynth.certify import resolve_methods, resolve_require
+        from gainsynth.pipeline import resolve_methods, resolve_require
 
         for name in ranges:
             if name not in DIMENSIONS:
@@ -341,6 +341,8 @@ def _plain(d: dict) -> dict:
     for k, v in sorted(d.items()):
         if isinstance(v, (bool, int, float, str)) or v is None:
             out[str(k)] = v
+        elif isinstance(v, dict):
+            out[str(k)] = _plain(v)
         elif isinstance(v, (list, tuple)):
             out[str(k)] = [x for x in v]
         else:
@@ -496,7 +498,7 @@ def run_chunk(points: list[tuple[int, str, dict]], methods: Sequence[str], requi
               options: dict, families: dict | None = None, fingerprint: str = "") -> list[dict]:
     """Certify a chunk of points in this (worker) process; returns one record per point.
 
-    Runs each method separately through :func:`gainsynth.certify.certify` so
+    Runs each method separately through :func:`gainsynth.pipeline.run_methods` so
     that its time is measured.  A method raising an error does not lose the
     point: its verdict is recorded as ``error`` with the message.  Calls are
     serialised by a process-wide lock, so thread-based executors (a dask
@@ -507,14 +509,14 @@ def run_chunk(points: list[tuple[int, str, dict]], methods: Sequence[str], requi
     ----------
     points : list of (index, key, values)
     methods, require, options
-        As in :func:`gainsynth.certify.certify`.
+        As in :func:`gainsynth.pipeline.run_methods`.
     families : dict, optional
-        The parent's :data:`gainsynth.certify.FAMILIES` registry, merged into
+        The parent's :data:`gainsynth.pipeline.FAMILIES` registry, merged into
         the worker's so plug-in families registered in the parent are found.
     fingerprint : str
         Grid fingerprint stamped on every record.
     """
-    from gainsynth import certify as cert_mod
+    from gainsynth import pipeline as cert_mod
     from gainsynth.gains import Disturbance, Gains
 
     if families:
@@ -532,7 +534,8 @@ def run_chunk(points: list[tuple[int, str, dict]], methods: Sequence[str], requi
                 with _CERTIFY_LOCK, warnings.catch_warnings():
                     # solver chatter ("Solution may be inaccurate") is already a verdict: unknown
                     warnings.simplefilter("ignore", UserWarning)
-                    rep = cert_mod.certify(gains, dist, methods=(m,), require=m, options=options)
+                    rep = cert_mod.run_methods(gains, dist, methods=(m,), require=m,
+                                               options=cert_mod.flat_options(options, (m,), strict=False))
                 res = rep.results[m]
                 entry = {"verdict": res.verdict.value, **key_numbers(res.evidence),
                          "reason": res.reason[:_MAX_STR * 2]}
@@ -834,7 +837,7 @@ def run_sweep(spec: GridSpec, out: Path, *, resume: bool = False, executor: str 
         Unwritable ``out``, existing results without ``resume``, a different
         grid on resume, a corrupt results file.
     """
-    from gainsynth import certify as cert_mod
+    from gainsynth import pipeline as cert_mod
     from gainsynth.executors import check_executor_args, default_workers, open_executor
 
     if not isinstance(executor, Executor):

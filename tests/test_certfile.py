@@ -11,10 +11,11 @@ def _save(run_cli, tmp_path, *extra):
     return path
 
 
-def test_fresh_prop1_certificate_verifies(run_cli, tmp_path):
+def test_fresh_prop1_certificate_is_consistent_but_certifies_nothing(run_cli, tmp_path):
     path = _save(run_cli, tmp_path, "-m", "prop1")
     code, out, err = run_cli("verify", path)
-    assert code == 0 and "certificate valid" in out
+    assert code == 1 and "certificate consistent" in out and "prop1 is infeasible" in out
+    assert "evidence gives infeasible" in out and "DOES NOT FOLLOW" not in out
 
 
 def test_tampered_certificate_fails(run_cli, tmp_path):
@@ -33,7 +34,7 @@ def test_edit_that_keeps_math_valid_is_still_caught_by_the_digest(run_cli, tmp_p
                                             for x in doc["methods"]["prop1"]["data"]["v"]]
     path.write_text(json.dumps(doc))
     code, out, _ = run_cli("verify", path)
-    assert code == 1 and "digest mismatch" in out and "INVALID" not in out
+    assert code == 1 and "digest mismatch" in out and "DOES NOT FOLLOW" not in out
 
 
 @pytest.mark.parametrize("content, needle", [
@@ -79,16 +80,16 @@ def test_finite_time_certificate_round_trip_and_tamper(run_cli, tmp_path):
 def test_finite_time_infeasibility_is_rechecked(run_cli, tmp_path):
     path = _save(run_cli, tmp_path, "-m", "finite-time")
     code, out, _ = run_cli("verify", path)
-    assert code == 0 and "finite-time convergence is impossible" in out
+    assert code == 1 and "finite-time convergence is impossible" in out and "certificate consistent" in out
 
 
 @pytest.fixture(scope="module")
 def ellipsoid_cert(tmp_path_factory):
     from gainsynth.certfile import save_certificate
-    from gainsynth.certify import certify
+    from gainsynth.pipeline import run_methods
     from gainsynth.gains import Disturbance, Gains
     path = tmp_path_factory.mktemp("cert") / "ellipsoid.json"
-    save_certificate(certify(Gains(30, 1, 0.5, 0.001), Disturbance.with_defaults(), methods="ellipsoid"), path)
+    save_certificate(run_methods(Gains(30, 1, 0.5, 0.001), Disturbance.with_defaults(), methods="ellipsoid"), path)
     return path.read_text()
 
 
@@ -104,8 +105,8 @@ def test_fresh_ellipsoid_certificate_verifies_without_a_solver(tmp_path, ellipso
             "        raise ImportError('solver imported during verify: ' + name)\n"
             "    return real(name, *a, **k)\n"
             "builtins.__import__ = guard\n"
-            "from gainsynth.certfile import verify_file\n"
-            f"r = verify_file({str(p)!r}); print(r['passed'], r['problems'])\n")
+            "from gainsynth.certfile import verify_certificate\n"
+            f"r = verify_certificate({str(p)!r}); print(r.passed, r.problems)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith("True"), out.stdout

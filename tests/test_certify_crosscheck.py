@@ -3,14 +3,14 @@ import dataclasses
 
 import pytest
 
-from gainsynth.certify import certify
+from gainsynth.pipeline import run_methods
 from gainsynth.gains import Disturbance, Gains
 from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
 
 
 @pytest.fixture(scope="module")
 def paper_report():
-    return certify(Gains(30, 1, 0.5, 0.001), Disturbance.with_defaults(), methods="ellipsoid",
+    return run_methods(Gains(30, 1, 0.5, 0.001), Disturbance.with_defaults(), methods="ellipsoid",
                    cross_check=True)
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from gainsynth import certify as cert_mod
+from gainsynth import pipeline as cert_mod
 from gainsynth.check import check_gainset, load_check_file
 from gainsynth.gains import PAPER_L
 from test_sweep import FAKE, register_commands

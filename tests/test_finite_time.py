@@ -32,7 +32,7 @@ def test_necessary_condition_simulation():
 
 def test_certified_when_k3_large():
     r = FiniteTimeFamily().certify(Gains(3, 1, 2, 0.5), Disturbance(L=0.5, L_dot=1.0),
-                                   x0=([1, 0, 0], [0, 0, 0]))
+                                   {"x0": ([1, 0, 0], [0, 0, 0])})
     assert r.certified, r.reason
     assert r.evidence["verification"]["exact"] is True
     assert r.evidence["T_bound"] > 0

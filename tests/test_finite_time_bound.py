@@ -1,7 +1,7 @@
 """The finite-time T bound against simulation (independent computation)."""
 import numpy as np
 
-from gainsynth.certify import certify
+from gainsynth.pipeline import run_methods
 from gainsynth.gains import Disturbance, Gains
 from gainsynth.simulation import disturbances as dist
 from gainsynth.simulation.sliding import simulate
@@ -11,7 +11,7 @@ def test_S_reaches_zero_before_the_certified_T_bound():
     g = Gains(3, 1, 2, 0.5)
     d = Disturbance(L=0.3, L_dot=1.0)
     S0, Z0 = np.array([0.5, 0, 0]), np.array([0, 0.3, 0])
-    r = certify(g, d, methods="finite-time", options={"x0": (*S0, *Z0)}).results["finite-time"]
+    r = run_methods(g, d, methods="finite-time", options={"finite-time": {"x0": (*S0, *Z0)}}).results["finite-time"]
     assert r.certified
     T = r.evidence["T_bound"]
     specs = [dist.rate_limited(dist.make("square", d.L, period=p), d.L_dot) for p in (0.5, 2.0, 7.0)]

@@ -9,8 +9,9 @@ from hypothesis import given, settings, strategies as st
 
 from gainsynth import symbolic
 from gainsynth.families.base import Verdict
-from gainsynth.families.prop1 import (Prop1Data, Prop1Family, descriptor_lmi, kron_full, null_vector,
-                                      numeric_lmi, solve_prop1, structural_proof, witness)
+from gainsynth.families.prop1 import Prop1Family, solve_prop1
+from gainsynth.families.prop1_lmi import (Prop1Data, descriptor_lmi, kron_full, null_vector, numeric_lmi,
+                                          structural_proof, witness)
 from gainsynth.gains import Disturbance, Gains, PAPER_L
 
 
@@ -102,7 +103,7 @@ def test_prop1_infeasible_with_verified_witness_for_random_gains(ints, den):
     A, _ = symbolic.numeric_patterns(g.as_tuple())
     v = np.array([float(x) for x in w.v])
     assert np.linalg.norm(A[0] @ v) <= 1e-9 * max(1.0, np.linalg.norm(v)) * max(1.0, np.abs(A[0]).max())
-    r = Prop1Family().certify(g, Disturbance(L=1.0, L_dot=None), gamma=0.3)
+    r = Prop1Family().certify(g, Disturbance(L=1.0, L_dot=None), {"gamma": 0.3})
     assert r.verdict is Verdict.INFEASIBLE
 
 
@@ -121,7 +122,7 @@ def test_paper_witness_matches_the_reconstruction_note(paper_gains):
 
 
 def test_scs_trap_reports_optimal_but_gainsynth_does_not_certify(paper_gains, paper_disturbance):
-    r = Prop1Family().certify(paper_gains, paper_disturbance, solver="SCS")
+    r = Prop1Family().certify(paper_gains, paper_disturbance, {"solver": "SCS"})
     run = r.evidence["solver_run"]
     assert run["solver"]["raw_status"] == "optimal"        # the solver's lie
     assert run["lambda_min_P1"] < 1e-4                    # a "certificate" of the size of the margin
@@ -130,7 +131,7 @@ def test_scs_trap_reports_optimal_but_gainsynth_does_not_certify(paper_gains, pa
 
 
 def test_clarabel_on_prop1_is_not_a_certificate(paper_gains, paper_disturbance):
-    r = Prop1Family().certify(paper_gains, paper_disturbance, solver="CLARABEL")
+    r = Prop1Family().certify(paper_gains, paper_disturbance, {"solver": "CLARABEL"})
     assert r.evidence["solver_run"]["accepted"] is False
     assert r.verdict is Verdict.INFEASIBLE
 

@@ -10,7 +10,7 @@ import re
 import numpy as np
 import pytest
 
-from gainsynth import certify as cert_mod
+from gainsynth import pipeline as cert_mod
 from gainsynth.errors import BadInputError
 from gainsynth.report import Grid, build_report, load_sweep
 from gainsynth.sweep import RESULTS_FILE, GridSpec, run_sweep

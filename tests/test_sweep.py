@@ -8,17 +8,23 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
-from gainsynth import certify as cert_mod
+from gainsynth import pipeline as cert_mod
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import MethodResult, Verdict
 from gainsynth.sweep import (RESULTS_FILE, SPEC_FILE, GridSpec, load_grid_file, load_results,
                              parse_axis, run_sweep)
 
 TESTS = Path(__file__).resolve().parent
+
+
+@dataclass(frozen=True)
+class FakeOptions:
+    fake_sleep: float = 0.0
 
 
 class FakeFamily:
@@ -30,9 +36,10 @@ class FakeFamily:
     """
 
     name = "fake"
+    Options = FakeOptions
 
-    def certify(self, gains, disturbance, **options):
-        time.sleep(float(options.get("fake_sleep", 0.0)))
+    def certify(self, gains, disturbance, options):
+        time.sleep(float(options.fake_sleep))
         k1, _k2, k3, _k4 = gains.as_tuple()
         margin = k1 * k3 - 4 * disturbance.L
         if margin > 0.5:
@@ -45,7 +52,7 @@ class FakeFamily:
             return MethodResult("fake", Verdict.UNKNOWN, "fake: inaccurate", {})
         return MethodResult("fake", Verdict.INFEASIBLE, "fake: no certificate", {})
 
-    def explain(self, gains, disturbance, **_):
+    def explain(self, gains, disturbance, options):
         return "fake"
 
 
@@ -54,7 +61,7 @@ FAKE = "test_sweep:FakeFamily"
 #: Registers the three commands on the real app (as cli/app.py will) and the fake family.
 REGISTER = (
     "import sys; sys.path.insert(0, {tests!r});"
-    "from gainsynth import certify as c; c.FAMILIES['fake'] = {fake!r};"
+    "from gainsynth import pipeline as c; c.FAMILIES['fake'] = {fake!r};"
     "from gainsynth.cli.app import app, main;"
     "import gainsynth.cli.sweep as s, gainsynth.cli.report as r, gainsynth.cli.check as k;"
     "names = {{x.name for x in app.registered_commands}};"
@@ -223,8 +230,9 @@ def test_method_error_is_recorded_not_lost(tmp_path, monkeypatch):
 
 class ExplodingFamily:
     name = "boom"
+    Options = FakeOptions
 
-    def certify(self, gains, disturbance, **_):
+    def certify(self, gains, disturbance, options):
         raise RuntimeError("kaboom")
 
 
@@ -321,7 +329,7 @@ def test_sigkill_mid_sweep_then_resume_gives_each_point_once(tmp_path, cli):
     """Kill a running sweep (its whole process group) with SIGKILL, resume, compare with a clean run."""
     out = tmp_path / "o"
     grid = tmp_path / "grid.toml"
-    grid.write_text('k1 = "1:30:8"\nk3 = "0.1:5:log5"\nmethods = ["fake"]\n[options]\nfake_sleep = 0.04\n')
+    grid.write_text('k1 = "1:30:8"\nk3 = "0.1:5:log5"\nmethods = ["fake"]\n[options.fake]\nfake_sleep = 0.04\n')
     n = 40
     proc = subprocess.Popen([sys.executable, "-c", REGISTER, "sweep", "--grid", str(grid), "--out", str(out),
                              "--workers", "2", "--chunk-size", "1", "--no-report", "--no-progress"],

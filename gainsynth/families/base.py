@@ -1,24 +1,37 @@
 """The one small interface every certificate family implements.
 
-A family turns (gains, disturbance, options) into a :class:`MethodResult`:
-build its LMIs, solve, re-check the answer independently of the solver, and
-say ``certified``, ``infeasible`` or ``unknown`` with the reason and evidence.
+A family turns (gains, disturbance bound, its own options) into a :class:`MethodResult`:
+build its LMIs, solve, re-check the answer independently of the solver, and say
+``certified``, ``infeasible`` or ``unknown`` with the reason and evidence.  The same
+family re-derives a verdict from stored evidence alone (:meth:`CertificateFamily.verify_data`),
+which is what ``gainsynth verify`` and every report believe: a stored verdict is only a claim.
+
+Options are typed per family: each family names a frozen dataclass (``Options``) and
+:func:`build_options` makes one from a mapping, refusing unknown keys, so an option can
+only ever reach the method that owns it.
 """
 from __future__ import annotations
 
+import dataclasses
 import enum
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, TypeVar, runtime_checkable
 
+from gainsynth.errors import BadInputError
 from gainsynth.gains import Disturbance, Gains
 
+__all__ = ["Verdict", "MethodResult", "Recheck", "CertificateFamily", "build_options"]
 
-class Verdict(str, enum.Enum):
+
+class Verdict(enum.StrEnum):
+    """What a method concludes: ``certified``, ``infeasible`` (with a proof) or ``unknown``."""
+
     CERTIFIED = "certified"
     INFEASIBLE = "infeasible"
     UNKNOWN = "unknown"
 
-    def __str__(self) -> str:  # pragma: no cover - trivial
+    def __str__(self) -> str:
         return self.value
 
 
@@ -31,6 +44,7 @@ class MethodResult:
     method : str
         Family name (``prop1``, ``ellipsoid``, ``finite-time``).
     verdict : Verdict
+        ``certified`` only after the family's independent re-check passed.
     reason : str
         One or two sentences a control engineer can act on.
     evidence : dict
@@ -47,11 +61,71 @@ class MethodResult:
 
     @property
     def certified(self) -> bool:
+        """True when the verdict is ``certified``."""
         return self.verdict is Verdict.CERTIFIED
 
     def to_json(self) -> dict:
-        out = {"verdict": self.verdict.value, "reason": self.reason, "evidence": self.evidence}
-        return out
+        """``{"verdict", "reason", "evidence"}``, JSON-ready."""
+        return {"verdict": self.verdict.value, "reason": self.reason, "evidence": self.evidence}
+
+    def __repr__(self) -> str:
+        reason = self.reason if len(self.reason) <= 90 else self.reason[:87] + "..."
+        return f"MethodResult({self.method!r}, {self.verdict.value}, {reason!r})"
+
+
+@dataclass(frozen=True)
+class Recheck:
+    """A verdict re-derived from stored evidence alone (no solver, exact arithmetic).
+
+    Attributes
+    ----------
+    verdict : Verdict
+        ``certified`` only if the certificate re-checked exactly, ``infeasible`` only if
+        the proof re-checked, otherwise ``unknown``.
+    detail : str
+        What was checked, or why the evidence does not support more.
+    """
+
+    verdict: Verdict
+    detail: str
+
+
+OptionsT = TypeVar("OptionsT")
+
+
+def build_options(options_type: type[OptionsT], method: str, given: Any = None) -> OptionsT:
+    """Make ``options_type`` (a frozen dataclass) from a mapping, refusing unknown keys.
+
+    Parameters
+    ----------
+    options_type : type
+        The family's options dataclass.
+    method : str
+        The family's name, for the error message.
+    given : mapping, instance of ``options_type`` or None
+        ``None`` gives the defaults; an instance is returned as it is.
+
+    Raises
+    ------
+    BadInputError
+        An unknown key (with the accepted ones listed) or a value the dataclass refuses.
+    """
+    if given is None:
+        return options_type()
+    if isinstance(given, options_type):
+        return given
+    if not isinstance(given, Mapping):
+        raise BadInputError(f"options for {method} must be a mapping of option names to values, "
+                            f"got {type(given).__name__}")
+    names = [f.name for f in dataclasses.fields(options_type)]  # type: ignore[arg-type]
+    unknown = [k for k in given if k not in names]
+    if unknown:
+        accepted = ", ".join(names) if names else "none"
+        raise BadInputError(f"unknown option {unknown[0]!r} for method {method}; it accepts: {accepted}")
+    try:
+        return options_type(**given)
+    except TypeError as exc:
+        raise BadInputError(f"bad options for {method}: {exc}") from None
 
 
 @runtime_checkable
@@ -59,9 +133,17 @@ class CertificateFamily(Protocol):
     """What every family provides."""
 
     name: ClassVar[str]
+    #: Frozen dataclass of the options this family accepts (and nothing else).
+    Options: ClassVar[type]
 
-    def certify(self, gains: Gains, disturbance: Disturbance, **options: Any) -> MethodResult:
+    def certify(self, gains: Gains, disturbance: Disturbance, options: Any) -> MethodResult:
         """Build, solve, verify; never report ``certified`` without the re-check."""
 
-    def explain(self, gains: Gains, disturbance: Disturbance) -> str:
+    def certificate_data(self, result: MethodResult, gains: Gains, disturbance: Disturbance) -> dict | None:
+        """Exact, solver-free data from which :meth:`verify_data` re-derives the verdict."""
+
+    def verify_data(self, data: dict, gains: Gains, disturbance: Disturbance) -> Recheck:
+        """Re-derive the verdict from ``data`` alone (exact arithmetic, no solver)."""
+
+    def explain(self, gains: Gains, disturbance: Disturbance, options: Any) -> str:
         """Human-readable derivation with the user's numbers substituted."""

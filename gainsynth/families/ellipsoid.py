@@ -32,11 +32,11 @@ from typing import Any, ClassVar
 import numpy as np
 
 from gainsynth.errors import BadInputError
-from gainsynth.families.base import MethodResult, Verdict
+from gainsynth.families.base import MethodResult, Recheck, Verdict, build_options
 from gainsynth.families.ellipsoid_conic import ConicEllipsoidSDP, Form, form_for
 from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
                                               multiplier_basis, multiplier_residual, to_array)
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import Disturbance, Gains, initial_state
 from gainsynth.lemma1 import ellipsoid_entry_time
 from gainsynth import verify as V
 
@@ -464,31 +464,73 @@ def _inv3(P):
 
 
 # ============================================================================ the family
+#: Structures the search may try (``forms_for`` orders them for the gains).
+FORM_NAMES = ("3-state", "energy", "2-state")
+
+
+@dataclass(frozen=True)
+class EllipsoidOptions:
+    """Options of the ``ellipsoid`` method.
+
+    Parameters
+    ----------
+    x0 : sequence of 6 floats, optional
+        Initial state (S1, S2, S3, Z1, Z2, Z3): the time after which V <= 1.01 is reported.
+    bisect_steps : int
+        Bisection steps of the level search (>= 1; more gives a slightly tighter bound).
+    forms : str or sequence of str, optional
+        Restrict the Lyapunov structures tried ("3-state", "energy", "2-state"); by default
+        the gains decide.
+    """
+
+    x0: tuple[float, ...] | None = None
+    bisect_steps: int = 5
+    forms: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "x0", initial_state("ellipsoid option x0", self.x0))
+        if isinstance(self.bisect_steps, bool) or not isinstance(self.bisect_steps, int) or self.bisect_steps < 1:
+            raise BadInputError(f"ellipsoid option bisect_steps must be an integer >= 1, got {self.bisect_steps!r}")
+        if self.forms is not None:
+            want = (self.forms,) if isinstance(self.forms, str) else tuple(self.forms)
+            bad = [f for f in want if f not in FORM_NAMES]
+            if bad or not want:
+                raise BadInputError(f"ellipsoid option forms must name some of {', '.join(FORM_NAMES)}, "
+                                    f"got {self.forms!r}")
+            object.__setattr__(self, "forms", want)
+
+
 class EllipsoidFamily:
     """Attractive invariant ellipsoid for the bounded disturbance ||xi|| <= L."""
 
     name: ClassVar[str] = "ellipsoid"
 
-    def certify(self, gains: Gains, disturbance: Disturbance, *, minimise: str = "S",
-                x0: Any = None, solver: str = "CLARABEL", bisect_steps: int = 5,
-                forms: Any = None, **_ignored: Any) -> MethodResult:
-        """Search, then verify.  ``forms`` (optional) restricts the structures tried
-        ("3-state", "energy", "2-state"); by default :func:`forms_for` decides from the gains.
+    Options: ClassVar[type] = EllipsoidOptions
 
-        ``minimise``: both "S" and "Z" shrink the level of (P^-1)_33 (the Z bound): the
-        reported S bound is the cascade bound, an increasing function of that level, and the
-        direct bound (P^-1)_11 is orders of magnitude larger wherever we measured (it is still
-        computed and used when smaller).  ``solver`` is accepted for API compatibility; the
-        SDP is always solved by Clarabel through its compiled conic data."""
-        if minimise not in ("S", "Z"):
-            raise BadInputError(f"minimise must be 'S' or 'Z', got {minimise!r}")
+    def certify(self, gains: Gains, disturbance: Disturbance, options: Any = None) -> MethodResult:
+        """Search an attractive invariant ellipsoid, then re-check it exactly.
+
+        Parameters
+        ----------
+        gains : Gains
+        disturbance : Disturbance
+            The bound ``L`` on ||xi||.
+        options : EllipsoidOptions or mapping, optional
+
+        Returns
+        -------
+        MethodResult
+            ``certified`` only after the float and exact re-check, with both bounds (||S||, ||Z||);
+            otherwise ``unknown`` with the reason (this family has no infeasibility proofs).
+        """
+        opts = build_options(EllipsoidOptions, self.name, options)
+        x0, bisect_steps, forms = opts.x0, opts.bisect_steps, opts.forms
         t_start = time.perf_counter()
         nz = Normalisation.of(gains, disturbance.L)
         statuses: dict = {}
         cands = forms_for(nz.kappa)
         if forms is not None:
-            want = (forms,) if isinstance(forms, str) else tuple(forms)
-            cands = [f for f in cands if f.name in want]
+            cands = [f for f in cands if f.name in forms]
         tally = {"n": 0, "sec": 0.0, "exact_checks": 0}
         best = None
         tried = []
@@ -517,8 +559,7 @@ class EllipsoidFamily:
                         "P > 0 needs |p23| < kappa2 p33 (theory.md §II.2b)")
             return self._unknown(why, statuses, t_start, tally)
         cert, report, form = best
-        return self._result(gains, disturbance, cert, report, statuses, t_start, tally, x0,
-                            minimise, form)
+        return self._result(gains, disturbance, cert, report, statuses, t_start, tally, x0, form)
 
     # ------------------------------------------------------------------ search
     def _search(self, nz, form, sdp, statuses, iters):
@@ -666,7 +707,7 @@ class EllipsoidFamily:
               "verification": {"float_margin": FLOAT_REL_MARGIN, "exact": False}}
         return MethodResult(self.name, Verdict.UNKNOWN, f"Not certified: {why}.", ev)
 
-    def _result(self, gains, dist, cert, rep, statuses, t_start, tally, x0, minimise, form):
+    def _result(self, gains, dist, cert, rep, statuses, t_start, tally, x0, form):
         ex = cert.exact
         lem = cert.lemma1()
         ev = {
@@ -684,14 +725,13 @@ class EllipsoidFamily:
             "exact": {"P": V.fractions_to_json(to_array(ex["P"])),
                       "alpha1": str(ex["alpha1"]), "alpha2": str(ex["alpha2"]),
                       "tau": [str(t) for t in ex["tau"]], "L": str(ex["L"]), "form": cert.form},
-            "minimise": minimise,
             "objective": "level of (P^-1)_33 (Z bound); the cascade S bound is increasing in it",
             "solver_statuses": statuses, "n_solves": tally["n"], "exact_checks": tally["exact_checks"],
             "solver_seconds": tally["sec"],
             "seconds": time.perf_counter() - t_start,
         }
         if x0 is not None:
-            S0v, Z0v = _split_x0(x0)
+            S0v, Z0v = np.asarray(x0[:3]), np.asarray(x0[3:])
             ev["entry"] = {"V0": cert.V(S0v, Z0v), "level": 1.01,
                            "T_entry": cert.entry_time(S0v, Z0v, 1.01),
                            "note": "time after which V <= 1.01; inside, ||Z|| <= sqrt(1.01)*Z_norm"}
@@ -715,8 +755,16 @@ class EllipsoidFamily:
                            "N1": None if cert.N1 is None else np.asarray(cert.N1, dtype=float).tolist(),
                            "N2": None if cert.N2 is None else np.asarray(cert.N2, dtype=float).tolist()}}
 
-    def verify_data(self, data: dict, gains: Gains, disturbance: Disturbance, claimed=None) -> tuple[bool, str]:
-        """Rebuild every block exactly from the rational data and re-derive the claimed bounds."""
+    def verify_data(self, data: dict, gains: Gains, disturbance: Disturbance) -> Recheck:
+        """Re-derive ``certified``: rebuild every block exactly from the rational data and re-derive
+        the claimed bounds from P.  Anything less re-derives ``unknown`` (no infeasibility proofs)."""
+        if not isinstance(data, dict) or data.get("kind") != "ellipsoid":
+            return Recheck(Verdict.UNKNOWN, "no ellipsoid certificate in the evidence")
+        r = self._recheck(data, gains, disturbance)
+        return Recheck(Verdict.CERTIFIED if r[0] else Verdict.UNKNOWN, r[1])
+
+    @staticmethod
+    def _recheck(data: dict, gains: Gains, disturbance: Disturbance) -> tuple[bool, str]:
         try:
             ex = _from_jsonable(data["exact"])
             claim = data["claimed"]
@@ -743,7 +791,9 @@ class EllipsoidFamily:
         return True, (f"every LMI block re-checked exactly (LDL^T) and in float; bounds re-derived from P: "
                       f"||S|| <= {b['S']:.6g} ({b['kind']}), ||Z|| <= {b['Z']:.6g}")
 
-    def explain(self, gains: Gains, disturbance: Disturbance) -> str:
+    def explain(self, gains: Gains, disturbance: Disturbance, options: Any = None) -> str:
+        """The certificate's structure and the normalised gains, with the user's numbers."""
+        build_options(EllipsoidOptions, self.name, options)
         nz = Normalisation.of(gains, disturbance.L)
         k1, k2, k3, k4 = gains.as_tuple()
         return "\n".join([
@@ -760,17 +810,6 @@ class EllipsoidFamily:
             f"  physical floor: ||Z|| bound >= L = {disturbance.L:.4g}; "
             f"||S|| can reach ~ (2L/k1)^2 = {(2 * disturbance.L / k1) ** 2:.4g}",
         ])
-
-
-def _split_x0(x0):
-    if isinstance(x0, dict):
-        return np.asarray(x0["S"], float), np.asarray(x0["Z"], float)
-    a = np.asarray(x0, dtype=float).ravel()
-    if a.size == 6:
-        return a[:3], a[3:]
-    if isinstance(x0, (tuple, list)) and len(x0) == 2:
-        return np.asarray(x0[0], float), np.asarray(x0[1], float)
-    raise BadInputError("x0 must be (S0, Z0), a 6-vector or {'S': .., 'Z': ..}")
 
 
 def _to_jsonable(x):

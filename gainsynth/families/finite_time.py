@@ -18,16 +18,17 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, ClassVar
 
 import numpy as np
 
-from gainsynth.families.base import MethodResult, Verdict
+from gainsynth.families.base import MethodResult, Recheck, Verdict, build_options
 from gainsynth.families.ellipsoid_core import (X_EXPS_FINITE_TIME, combine, finite_time_blocks,
                                               multiplier_basis, multiplier_residual, rho_free_basis,
                                               to_array)
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import Disturbance, Gains, initial_state
 from gainsynth import verify as V
 
 EXACT_MARGIN = Fraction(1, 10**12)
@@ -99,13 +100,48 @@ def verify_finite_time(ex: dict) -> dict:
             "failures": fc.failures() + xc.failures}
 
 
+@dataclass(frozen=True)
+class FiniteTimeOptions:
+    """Options of the ``finite-time`` method.
+
+    Parameters
+    ----------
+    x0 : sequence of 6 floats, optional
+        Initial state (S1, S2, S3, Z1, Z2, Z3): the certified bound on the convergence time
+        from that state is reported as ``T_bound``.
+    """
+
+    x0: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "x0", initial_state("finite-time option x0", self.x0))
+
+
 class FiniteTimeFamily:
     """Finite-time convergence to S = 0 under ||xi_dot|| <= L_dot."""
 
     name: ClassVar[str] = "finite-time"
+    Options: ClassVar[type] = FiniteTimeOptions
 
-    def certify(self, gains: Gains, disturbance: Disturbance, *, x0: Any = None,
-                solver: str = "CLARABEL", **_ignored: Any) -> MethodResult:
+    def certify(self, gains: Gains, disturbance: Disturbance, options: Any = None) -> MethodResult:
+        """Finite-time verdict: the necessary condition k3 >= L_dot, then the LMI certificate.
+
+        Parameters
+        ----------
+        gains : Gains
+        disturbance : Disturbance
+            Needs ``L_dot``; without it the verdict is ``unknown``.
+        options : FiniteTimeOptions or mapping, optional
+
+        Returns
+        -------
+        MethodResult
+            ``infeasible`` with the necessary condition's proof when k3 < L_dot, ``certified``
+            only after the exact re-check of the LMI certificate, otherwise ``unknown``.
+        """
+        opts = build_options(FiniteTimeOptions, self.name, options)
+        x0 = opts.x0
+        solver = "CLARABEL"
         t0 = time.perf_counter()
         if disturbance.L_dot is None:
             return MethodResult(self.name, Verdict.UNKNOWN,
@@ -146,8 +182,7 @@ class FiniteTimeFamily:
               "T_bound_per_unit_zeta0": 2 * math.sqrt(lmax) / eps,
               "seconds": time.perf_counter() - t0}
         if x0 is not None:
-            from gainsynth.families.ellipsoid import _split_x0
-            S0, Z0 = _split_x0(x0)
+            S0, Z0 = np.asarray(x0[:3]), np.asarray(x0[3:])
             r = float(np.linalg.norm(S0))
             zeta2 = r + r * r + (float(np.linalg.norm(Z0)) + disturbance.L) ** 2
             ev["T_bound"] = 2 * math.sqrt(lmax * zeta2) / eps
@@ -187,36 +222,51 @@ class FiniteTimeFamily:
                     "P_float": [[float(v) for v in r] for r in ex["P"]], "eps_float": float(ex["eps"])}
         return None
 
-    def verify_data(self, data: dict, gains: Gains, disturbance: Disturbance, claimed=None) -> tuple[bool, str]:
-        """Re-check exactly, with no solver."""
+    def verify_data(self, data: dict, gains: Gains, disturbance: Disturbance) -> Recheck:
+        """Re-derive the verdict exactly, with no solver.
+
+        ``infeasible`` only if the necessary condition k3 < L_dot re-checks for the file's
+        gains and L_dot; ``certified`` only if every LMI block re-checks exactly (LDL^T) and in
+        float with the multiplier identity exact; ``unknown`` otherwise.
+        """
+        unknown = Verdict.UNKNOWN
+        if not isinstance(data, dict):
+            return Recheck(unknown, "no finite-time evidence")
         try:
             kind = data["kind"]
             if kind == "finite-time-necessary-condition":
                 k3, Ld = Fraction(data["k3"]), Fraction(data["L_dot"])
                 if k3 != gains.as_fractions()[2] or disturbance.L_dot is None or Ld != Fraction(disturbance.L_dot):
-                    return False, "the data's k3 / L_dot do not match the file's gains and disturbance"
+                    return Recheck(unknown, "the data's k3 / L_dot do not match the file's gains and disturbance")
                 if k3 < Ld:
-                    return True, f"k3 = {k3} < L_dot = {float(Ld):.6g}: finite-time convergence is impossible"
-                return False, f"k3 = {k3} >= L_dot: the necessary condition does not rule it out"
+                    return Recheck(Verdict.INFEASIBLE,
+                                   f"k3 = {k3} < L_dot = {float(Ld):.6g}: finite-time convergence is impossible")
+                return Recheck(unknown, f"k3 = {k3} >= L_dot: the necessary condition does not rule it out")
             if kind == "finite-time-lmi":
                 fr = lambda M: [[Fraction(v) for v in r] for r in M]  # noqa: E731
                 ex = {"k": tuple(Fraction(v) for v in data["k"]), "Ldot2": Fraction(data["Ldot2"]),
                       "P": fr(data["P"]), "tau": Fraction(data["tau"]), "eps": Fraction(data["eps"]),
                       "N1": fr(data["N1"]), "N2": fr(data["N2"])}
         except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
-            return False, f"malformed finite-time data ({exc})"
+            return Recheck(unknown, f"malformed finite-time data ({exc})")
         if kind != "finite-time-lmi":
-            return False, f"unknown finite-time data kind {kind!r}"
+            return Recheck(unknown, f"unknown finite-time data kind {kind!r}")
         if ex["k"] != gains.as_fractions():
-            return False, "the certificate's gains differ from the file's gains"
+            return Recheck(unknown, "the certificate's gains differ from the file's gains")
         if disturbance.L_dot is None or ex["Ldot2"] < Fraction(disturbance.L_dot) ** 2:
-            return False, "the certificate covers a smaller L_dot than the file claims"
-        rep = verify_finite_time(ex)
+            return Recheck(unknown, "the certificate covers a smaller L_dot than the file claims")
+        try:
+            rep = verify_finite_time(ex)
+        except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError) as exc:
+            return Recheck(unknown, f"malformed finite-time data ({exc})")
         if rep["passed"]:
-            return True, "every LMI block re-checked exactly (LDL^T) and in float; multiplier identity exact"
-        return False, "; ".join(rep["failures"][:3]) or "identity or sign conditions failed"
+            return Recheck(Verdict.CERTIFIED, "every LMI block re-checked exactly (LDL^T) and in float; "
+                                              "multiplier identity exact")
+        return Recheck(unknown, "; ".join(rep["failures"][:3]) or "identity or sign conditions failed")
 
-    def explain(self, gains: Gains, disturbance: Disturbance) -> str:
+    def explain(self, gains: Gains, disturbance: Disturbance, options: Any = None) -> str:
+        """The necessary condition and the LMI's meaning, with the user's numbers."""
+        build_options(FiniteTimeOptions, self.name, options)
         Ld = disturbance.L_dot
         lines = ["Finite-time certificate (Lipschitz disturbance ||xi_dot|| <= L_dot), W = Z + xi.",
                  "  Necessary: k3 >= L_dot (on S = 0: Z = -xi and ||Z'|| <= k3).",

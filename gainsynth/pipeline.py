@@ -1,0 +1,377 @@
+"""Run certificate families on one gain set and bundle their verdicts.
+
+:func:`certify` is the library's entry point (``gainsynth.certify``) and what
+``gainsynth certify`` runs.  Each method receives only its own typed options
+(:func:`method_options`); an unknown method or option is a :class:`BadInputError`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from gainsynth import __version__
+from gainsynth.errors import BadInputError
+from gainsynth.families.base import CertificateFamily, MethodResult, Verdict, build_options
+from gainsynth.gains import Disturbance, Gains
+
+__all__ = ["FAMILIES", "ALL_METHODS", "DEFAULT_REQUIRE", "family", "resolve_methods", "resolve_require",
+           "method_options", "flat_options", "FLAT_OPTIONS", "CertifyReport", "certify", "run_methods", "as_gains", "json_key"]
+
+#: Registered families: method name -> "module:Class" (imported on first use).
+FAMILIES = {
+    "prop1": "gainsynth.families.prop1:Prop1Family",
+    "ellipsoid": "gainsynth.families.ellipsoid:EllipsoidFamily",
+    "finite-time": "gainsynth.families.finite_time:FiniteTimeFamily",
+}
+#: Order of ``methods="all"``.
+ALL_METHODS = ("ellipsoid", "finite-time", "prop1")
+DEFAULT_REQUIRE = "ellipsoid"
+
+
+def _canonical_name(name: str) -> str:
+    return str(name).strip().lower().replace("_", "-")
+
+
+def family(name: str) -> CertificateFamily:
+    """The family registered as ``name``.
+
+    Raises
+    ------
+    BadInputError
+        For a name that is not registered.
+    """
+    key = _canonical_name(name)
+    try:
+        target = FAMILIES[key]
+    except KeyError:
+        raise BadInputError(f"unknown method {name!r}; choose from {', '.join(FAMILIES)} or all") from None
+    mod, cls = target.split(":")
+    return getattr(importlib.import_module(mod), cls)()
+
+
+def resolve_methods(methods: Sequence[str] | str) -> tuple[str, ...]:
+    """Method names from ``"all"``, ``"prop1,ellipsoid"`` or a sequence, in a stable order.
+
+    Raises
+    ------
+    BadInputError
+        For an unknown name or an empty selection.
+    """
+    if isinstance(methods, str):
+        methods = [methods]
+    out: list[str] = []
+    for m in methods:
+        for part in str(m).split(","):
+            part = _canonical_name(part)
+            if not part:
+                continue
+            names = ALL_METHODS if part == "all" else (part,)
+            for n in names:
+                if n not in FAMILIES:
+                    raise BadInputError(f"unknown method {part!r}; choose from {', '.join(FAMILIES)} or all")
+                if n not in out:
+                    out.append(n)
+    if not out:
+        raise BadInputError("no method selected")
+    return tuple(out)
+
+
+def resolve_require(names: Sequence[str], require: str | None) -> str:
+    """The method deciding pass/fail: ``require``, else ellipsoid if run, else the only/first one."""
+    if require is None:
+        return DEFAULT_REQUIRE if DEFAULT_REQUIRE in names else names[0]
+    req = resolve_methods(require)
+    if len(req) != 1:
+        raise BadInputError(f"require names one method, got {require!r}")
+    if req[0] not in names:
+        raise BadInputError(f"require {req[0]} is not among the methods run ({', '.join(names)})")
+    return req[0]
+
+
+def method_options(names: Sequence[str], options: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Typed options for each method in ``names``, from ``{method: {option: value}}``.
+
+    Each method gets an instance of its family's ``Options`` dataclass (defaults where not
+    given).  Nothing given for one method can reach another.
+
+    Raises
+    ------
+    BadInputError
+        An unknown method name, options for a method that is not run, or an unknown option.
+    """
+    given: dict[str, Any] = {}
+    if options is not None:
+        if not isinstance(options, Mapping):
+            raise BadInputError("options must map a method name to that method's options, "
+                                "e.g. {'prop1': {'solver': 'SCS'}}")
+        for key, value in options.items():
+            name = _canonical_name(key)
+            if name not in FAMILIES:
+                raise BadInputError(f"options for unknown method {key!r}; choose from {', '.join(FAMILIES)}")
+            if name not in names:
+                raise BadInputError(f"options given for {name}, which is not among the methods run "
+                                    f"({', '.join(names)})")
+            given[name] = value
+    return {n: build_options(family(n).Options, n, given.get(n)) for n in names}
+
+
+#: Flat option names (CLI flags, ``[options]`` tables of TOML files) -> the methods they belong to.
+FLAT_OPTIONS = {"gamma": ("prop1",), "beta": ("prop1",), "solver": ("prop1",),
+                "x0": ("ellipsoid", "finite-time")}
+
+
+def flat_options(flat: Mapping[str, Any] | None, names: Sequence[str], *, strict: bool = True) -> dict[str, dict]:
+    """Route flat options (``gamma``, ``beta``, ``solver``, ``x0``) to the methods owning them.
+
+    A key naming a method with a table as value (``{"prop1": {"solver": "SCS"}}``) gives that
+    method's options directly (any method, plug-ins included).
+
+    Parameters
+    ----------
+    flat : mapping or None
+        Option name -> value, as in a TOML ``[options]`` table or the certify flags.
+    names : sequence of str
+        The methods that will run.
+    strict : bool
+        Refuse an option none of whose methods runs (it would have no effect).  Sweeps and
+        gate files that run methods one at a time pass False.
+
+    Returns
+    -------
+    dict
+        ``{method: {option: value}}`` for :func:`method_options`.
+
+    Raises
+    ------
+    BadInputError
+        An unknown option, or (strict) one that no running method uses.
+    """
+    out: dict[str, dict] = {}
+    for key, value in (flat or {}).items():
+        if _canonical_name(key) in FAMILIES and isinstance(value, Mapping):
+            name = _canonical_name(key)           # a nested table: [options.prop1] solver = "SCS"
+            if name in names:
+                out.setdefault(name, {}).update(value)
+            elif strict:
+                raise BadInputError(f"options given for {name}, which is not among the methods run")
+            continue
+        if key == "minimise":
+            raise BadInputError("option minimise was removed: both targets shrank the same level, so it had "
+                                "no effect; both ||S|| and ||Z|| bounds are always reported")
+        if key not in FLAT_OPTIONS:
+            raise BadInputError(f"unknown option {key!r}; choose from {', '.join(FLAT_OPTIONS)}")
+        owners = [m for m in FLAT_OPTIONS[key] if m in names]
+        if not owners and strict:
+            raise BadInputError(f"option {key} applies to {' and '.join(FLAT_OPTIONS[key])}, which "
+                                f"{'is' if len(FLAT_OPTIONS[key]) == 1 else 'are'} not run")
+        for m in owners:
+            out.setdefault(m, {})[key] = value
+    return out
+
+
+def options_json(opts: Any) -> dict:
+    """A typed options object as a JSON-ready dict (tuples become lists)."""
+    out = {}
+    for f in dataclasses.fields(opts):
+        v = getattr(opts, f.name)
+        out[f.name] = list(v) if isinstance(v, tuple) else v
+    return out
+
+
+def json_key(method: str) -> str:
+    """The JSON key of a method (``finite-time`` -> ``finite_time``)."""
+    return method.replace("-", "_")
+
+
+@dataclass
+class CertifyReport:
+    """Verdicts of several methods on one gain set.
+
+    Attributes
+    ----------
+    gains : Gains
+    disturbance : Disturbance
+        The assumed bounds ``L`` (and ``L_dot``).
+    results : dict of str to MethodResult
+        One result per method run, in run order.
+    required : str
+        The method whose verdict decides :attr:`passed`.
+    cross_check : CrossCheckResult or None
+        The adversarial simulation against the certified bounds, if it ran.
+    options : dict
+        The typed options each method actually received.
+    """
+
+    gains: Gains
+    disturbance: Disturbance
+    results: dict[str, MethodResult]
+    required: str
+    cross_check: Any = None
+    options: dict = field(default_factory=dict)
+
+    @property
+    def required_result(self) -> MethodResult:
+        """The result of the required method."""
+        return self.results[self.required]
+
+    @property
+    def violations(self) -> int:
+        """Confirmed cross-check violations of a certified bound (0 if it did not run)."""
+        v = getattr(self.cross_check, "violations", None) if self.cross_check is not None else None
+        return len(v) if v else 0
+
+    @property
+    def passed(self) -> bool:
+        """True when the required method certified and no certified bound was violated."""
+        return self.required_result.verdict is Verdict.CERTIFIED and self.violations == 0
+
+    def __getitem__(self, method: str) -> MethodResult:
+        return self.results[_canonical_name(method)]
+
+    def __repr__(self) -> str:
+        verdicts = ", ".join(f"{n}={r.verdict.value}" for n, r in self.results.items())
+        k = ", ".join(f"{v:g}" for v in self.gains.as_tuple())
+        return f"CertifyReport(k=({k}), L={self.disturbance.L:.4g}, {verdicts}, passed={self.passed})"
+
+    def to_json(self) -> dict:
+        """The JSON object ``gainsynth certify --json`` prints."""
+        methods = {}
+        for name, r in self.results.items():
+            d = r.to_json()
+            for k, v in r.evidence.items():
+                d.setdefault(k, v)
+            methods[json_key(name)] = d
+        out = {"gains": self.gains.to_json(), "disturbance": self.disturbance.to_json(),
+               "methods": methods, "required": self.required, "passed": self.passed,
+               "tool": {"name": "gainsynth", "version": __version__}}
+        if self.options:
+            out["options"] = {json_key(n): options_json(o) for n, o in self.options.items()}
+        if self.cross_check is not None:
+            out["cross_check"] = self.cross_check.to_json()
+        return out
+
+
+def as_gains(gains: Any) -> Gains:
+    """``Gains`` from a ``Gains`` or a sequence of four numbers (BadInputError otherwise)."""
+    if isinstance(gains, Gains):
+        return gains
+    if isinstance(gains, (str, bytes, Mapping)):
+        raise BadInputError(f"gains must be four numbers k1 k2 k3 k4, got {gains!r}")
+    try:
+        seq = list(gains)
+    except TypeError:
+        raise BadInputError(f"gains must be four numbers k1 k2 k3 k4, got {gains!r}") from None
+    return Gains.from_sequence(seq)
+
+
+def run_methods(gains: Gains, disturbance: Disturbance, *, methods: Sequence[str] | str = "all",
+                require: str | None = None, options: Mapping[str, Any] | None = None,
+                cross_check: bool = False) -> CertifyReport:
+    """Run ``methods`` on ``gains`` under ``disturbance``; the engine behind :func:`certify`.
+
+    Parameters
+    ----------
+    gains : Gains
+    disturbance : Disturbance
+    methods : str or sequence of str
+        ``"all"`` or method names.
+    require : str, optional
+        The method deciding ``passed`` (default ellipsoid when run, else the first).
+    options : mapping, optional
+        ``{method: {option: value}}`` or ``{method: OptionsInstance}``.
+    cross_check : bool
+        Attack every certified claim by adversarial simulation.
+
+    Returns
+    -------
+    CertifyReport
+    """
+    names = resolve_methods(methods)
+    require = resolve_require(names, require)
+    typed = method_options(names, options)
+    results = {n: family(n).certify(gains, disturbance, typed[n]) for n in names}
+    if "ellipsoid" in results:
+        add_floors(results["ellipsoid"], gains, disturbance)
+    report = CertifyReport(gains, disturbance, results, require, options=typed)
+    if cross_check:
+        report.cross_check = run_cross_check(gains, results)
+    return report
+
+
+def certify(gains: Any, *, L: float | None = None, L_dot: float | None = None,
+            methods: Sequence[str] | str = "all", require: str | None = None, sim: bool = True,
+            options: Mapping[str, Any] | None = None) -> CertifyReport:
+    """Certify super-twisting gains: the ellipsoid, finite-time and Proposition 1 methods.
+
+    Parameters
+    ----------
+    gains : Gains or sequence of 4 floats
+        (k1, k2, k3, k4) with k1, k3 > 0 and k2, k4 >= 0.
+    L : float, optional
+        Bound ||xi|| <= L on the disturbance (default: the paper's 0.35 sqrt(3)).
+    L_dot : float, optional
+        Bound ||xi'|| <= L_dot (default: the paper's 0.35 * 3.5 sqrt(3)).
+    methods : str or sequence of str
+        ``"all"`` (default) or some of ``"ellipsoid"``, ``"finite-time"``, ``"prop1"``.
+    require : str, optional
+        The method that decides :attr:`CertifyReport.passed` (default ellipsoid, or the only
+        method run).
+    sim : bool
+        Attack every certified claim with the adversarial simulator (default True).
+    options : mapping, optional
+        Per-method options, e.g. ``{"prop1": {"solver": "SCS"}, "ellipsoid": {"x0": [...]}}``.
+
+    Returns
+    -------
+    CertifyReport
+        ``.passed``, ``.results[method].verdict``, ``.to_json()`` (what ``certify --json`` prints).
+
+    Raises
+    ------
+    BadInputError
+        Bad gains or bounds, an unknown method, or an unknown option.
+
+    Examples
+    --------
+    >>> import gainsynth
+    >>> report = gainsynth.certify((30, 1, 0.5, 0.001), methods="prop1", sim=False)
+    >>> report["prop1"].verdict
+    <Verdict.INFEASIBLE: 'infeasible'>
+    """
+    g = as_gains(gains)
+    names = resolve_methods(methods)
+    if require is None and len(names) == 1:
+        require = names[0]
+    return run_methods(g, Disturbance.with_defaults(L, L_dot), methods=names, require=require,
+                       options=options, cross_check=sim)
+
+
+def add_floors(result: MethodResult, gains: Gains, disturbance: Disturbance) -> None:
+    """Attach the proven floors (no certificate can go below) and certified/floor ratios.
+
+    A floor that comes out 0 says nothing and is reported as ``None`` ("no floor").
+    """
+    from gainsynth.floors import proven_floor_S, proven_floor_Z
+    b = result.evidence.get("bounds")
+    if not result.certified or not isinstance(b, dict):
+        return
+    fS = proven_floor_S(disturbance.L, *gains.as_tuple())
+    fZ = proven_floor_Z(disturbance.L)
+    b["S_floor"] = fS if fS > 0 else None
+    b["Z_floor"] = fZ
+    if fS > 0 and b.get("S_norm") is not None:
+        b["S_over_floor"] = b["S_norm"] / fS
+    if b.get("Z_norm") is not None:
+        b["Z_over_floor"] = b["Z_norm"] / fZ
+
+
+def run_cross_check(gains: Gains, results: dict[str, MethodResult]):
+    """Quick adversarial simulation against every certified bound (or None)."""
+    cert = results.get("ellipsoid")
+    if cert is None or not cert.certified or cert.certificate is None:
+        return None
+    from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
+    return cross_check(gains, CertifiedBounds(**cert.certificate.bounds_for_crosscheck()), quick=True)
