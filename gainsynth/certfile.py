@@ -71,6 +71,18 @@ def certificate_payload(report) -> dict:
 def save_certificate(report, path: str | Path) -> dict:
     """Write ``report``'s certificate file atomically and return its content.
 
+    Parameters
+    ----------
+    report : CertifyReport
+        What :func:`gainsynth.certify` returned.
+    path : str or Path
+        The file to write (replaced atomically; never left half-written).
+
+    Returns
+    -------
+    dict
+        The document written, digest included.
+
     Raises
     ------
     BadInputError
