@@ -11,6 +11,7 @@ import math
 import sys
 import traceback
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -105,8 +106,9 @@ def certify(
     require: str | None = typer.Option(None, "--require", metavar="METHOD",
                                        help="Method that decides the exit code (default ellipsoid, "
                                             "or the only method run)."),
-    gamma: float | None = typer.Option(None, "--gamma", help="prop1: decay rate gamma > 0 (default 1)."),
-    beta: float | None = typer.Option(None, "--beta", help="prop1: beta > 0 (default 1)."),
+    gamma: float | None = typer.Option(None, "--gamma", metavar="GAMMA",
+                                       help="prop1: decay rate gamma > 0 (default 1)."),
+    beta: float | None = typer.Option(None, "--beta", metavar="BETA", help="prop1: beta > 0 (default 1)."),
     L: str | None = typer.Option(None, "--L", metavar="L",
                                  help="Disturbance bound ||xi|| <= L (default: paper's 0.35*sqrt(3))."),
     L_dot: str | None = typer.Option(None, "--L-dot", metavar="L_DOT",
@@ -168,8 +170,9 @@ def explain(
     method: str = typer.Argument("prop1", help="prop1, ellipsoid, finite-time or all."),
     k: tuple[str, str, str, str] | None = typer.Option(("30", "1", "0.5", "0.001"), "--k",
                                                         metavar="K1 K2 K3 K4", help="Gains to substitute."),
-    gamma: float | None = typer.Option(None, "--gamma", help="prop1: decay rate gamma > 0 (default 1)."),
-    beta: float | None = typer.Option(None, "--beta", help="prop1: beta > 0 (default 1)."),
+    gamma: float | None = typer.Option(None, "--gamma", metavar="GAMMA",
+                                       help="prop1: decay rate gamma > 0 (default 1)."),
+    beta: float | None = typer.Option(None, "--beta", metavar="BETA", help="prop1: beta > 0 (default 1)."),
     L: str | None = typer.Option(None, "--L", metavar="L", help="Disturbance bound (default: paper's)."),
     L_dot: str | None = typer.Option(None, "--L-dot", metavar="L_DOT", help="Bound on ||xi'|| (default: paper's)."),
 ) -> None:
@@ -232,7 +235,7 @@ _register_commands()
 
 
 # Typer vendors its own click; find its exception base without private imports.
-_ClickException = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
+_ClickException: Any = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
 
 
 def _internal(exc: BaseException) -> None:

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-from typing import Optional
 
 import typer
 
@@ -29,27 +28,36 @@ def _parse(name: str, spec: str | None, lo: float | None, hi: float | None):
 
 
 def search(
-    k1: Optional[str] = typer.Option(None, "--k1", help="k1 value or MIN:MAX (default 1:50)."),
-    k2: Optional[str] = typer.Option(None, "--k2", help="k2 value or MIN:MAX (default 1)."),
-    k3: Optional[str] = typer.Option(None, "--k3", help="k3 value or MIN:MAX (default 0.1:10)."),
-    k4: Optional[str] = typer.Option(None, "--k4", help="k4 value or MIN:MAX (default 0.001)."),
-    k1_min: Optional[float] = typer.Option(None, "--k1-min"), k1_max: Optional[float] = typer.Option(None, "--k1-max"),
-    k2_min: Optional[float] = typer.Option(None, "--k2-min"), k2_max: Optional[float] = typer.Option(None, "--k2-max"),
-    k3_min: Optional[float] = typer.Option(None, "--k3-min"), k3_max: Optional[float] = typer.Option(None, "--k3-max"),
-    k4_min: Optional[float] = typer.Option(None, "--k4-min"), k4_max: Optional[float] = typer.Option(None, "--k4-max"),
-    L: Optional[float] = typer.Option(None, "--L", help="||xi|| <= L (default: paper's 0.35*sqrt(3))."),
-    L_dot: Optional[float] = typer.Option(None, "--L-dot", help="||xi'|| <= L_dot (reported with the finite-time method)."),
-    target_S: Optional[float] = typer.Option(None, "--target-S", help="Required certified bound on ||S||."),
-    minimise: str = typer.Option("S", "--minimise", help="S or Z."),
-    best: int = typer.Option(3, "--best", help="How many gain sets to report."),
-    budget: int = typer.Option(40, "--budget", help="Maximum number of certify calls."),
-    as_json: bool = typer.Option(False, "--json"),
+    k1: str | None = typer.Option(None, "--k1", help="k1 value or MIN:MAX (default 1:50)."),
+    k2: str | None = typer.Option(None, "--k2", help="k2 value or MIN:MAX (default 1)."),
+    k3: str | None = typer.Option(None, "--k3", help="k3 value or MIN:MAX (default 0.1:10)."),
+    k4: str | None = typer.Option(None, "--k4", help="k4 value or MIN:MAX (default 0.001)."),
+    k1_min: float | None = typer.Option(None, "--k1-min", help="Lower end of the k1 range (overrides --k1)."),
+    k1_max: float | None = typer.Option(None, "--k1-max", help="Upper end of the k1 range (overrides --k1)."),
+    k2_min: float | None = typer.Option(None, "--k2-min", help="Lower end of the k2 range (overrides --k2)."),
+    k2_max: float | None = typer.Option(None, "--k2-max", help="Upper end of the k2 range (overrides --k2)."),
+    k3_min: float | None = typer.Option(None, "--k3-min", help="Lower end of the k3 range (overrides --k3)."),
+    k3_max: float | None = typer.Option(None, "--k3-max", help="Upper end of the k3 range (overrides --k3)."),
+    k4_min: float | None = typer.Option(None, "--k4-min", help="Lower end of the k4 range (overrides --k4)."),
+    k4_max: float | None = typer.Option(None, "--k4-max", help="Upper end of the k4 range (overrides --k4)."),
+    L: float | None = typer.Option(None, "--L", help="||xi|| <= L (default: paper's 0.35*sqrt(3))."),
+    L_dot: float | None = typer.Option(None, "--L-dot",
+                                       help="||xi'|| <= L_dot (reported with the finite-time method)."),
+    target_S: float | None = typer.Option(None, "--target-S", help="Required certified bound on ||S||."),
+    minimise: str = typer.Option("S", "--minimise", metavar="S|Z",
+                                 help="Which certified bound the search makes small: S or Z."),
+    best: int = typer.Option(3, "--best", help="How many gain sets to report (>= 1)."),
+    budget: int = typer.Option(40, "--budget", help="Maximum number of certify calls (>= 1)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Find certified gains (ellipsoid) that are best for a target; each one verified exactly."""
     from gainsynth.gains import Disturbance
     from gainsynth.search import search_gains
 
     dist = Disturbance.with_defaults(L, L_dot)
+    for flag, value in (("--best", best), ("--budget", budget)):
+        if value < 1:
+            raise BadInputError(f"{flag} must be >= 1, got {value}")
     if minimise.upper() not in ("S", "Z"):
         raise BadInputError(f"--minimise must be S or Z, got {minimise!r}")
     ranges = {"k1": _parse("k1", k1, k1_min, k1_max), "k2": _parse("k2", k2, k2_min, k2_max),
@@ -59,7 +67,7 @@ def search(
     res = search_gains(dist, k_bounds=k_bounds, fixed=fixed, target_S=target_S,
                        minimise=minimise.upper(), n_best=best, budget=budget)
     if as_json:
-        typer.echo(json.dumps({"disturbance": dist.to_json(), **res.to_json()}, default=str))
+        typer.echo(json.dumps({"disturbance": dist.to_json(), **res.to_json()}, default=str, allow_nan=False))
     else:
         typer.echo(f"search over {', '.join(f'{n} in [{a:g}, {b:g}]' for n, (a, b) in k_bounds.items())}"
                    + (f"; fixed {', '.join(f'{n}={v:g}' for n, v in fixed.items())}" if fixed else "")

@@ -81,5 +81,5 @@ def __dir__() -> list[str]:
 # folder, which has no ``cli/``: let ``gainsynth.cli`` resolve to the checkout's ``cli/``.
 _here = _Path(__file__).resolve().parent
 if not (_here / "cli").is_dir() and (_here.parent / "cli" / "app.py").is_file():
-    __path__.append(str(_here.parent))  # type: ignore[name-defined]  # noqa: F821
+    __path__.append(str(_here.parent))
 del _here

@@ -10,7 +10,8 @@ Import this module only where a kernel is compiled: it imports numba (slow).
 """
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 import numba
 from numba.core import config as _numba_config

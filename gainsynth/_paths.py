@@ -11,7 +11,8 @@ def cache_dir(sub: str | None = None) -> Path | None:
     """The user cache directory, or ``None`` when caching is switched off.
 
     ``$GAINSYNTH_CACHE_DIR`` overrides the location and ``off`` (or an empty
-    value, ``0``, ``none``) disables every on-disk cache; otherwise ``$XDG_CACHE_HOME/gainsynth`` or ``~/.cache/gainsynth``.
+    value, ``0``, ``none``) disables every on-disk cache;
+    otherwise ``$XDG_CACHE_HOME/gainsynth`` or ``~/.cache/gainsynth``.
 
     Parameters
     ----------

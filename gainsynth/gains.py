@@ -101,7 +101,7 @@ class Gains:
         object.__setattr__(self, "k4", nonnegative("k4", self.k4))
 
     @classmethod
-    def from_sequence(cls, ks) -> "Gains":
+    def from_sequence(cls, ks) -> Gains:
         ks = list(ks)
         if len(ks) != 4:
             raise BadInputError(f"expected 4 gains k1 k2 k3 k4, got {len(ks)}")
@@ -140,9 +140,9 @@ class Disturbance:
             object.__setattr__(self, "L_dot", positive("L_dot", self.L_dot))
 
     @classmethod
-    def with_defaults(cls, L: float | None = None, L_dot: float | None = None) -> "Disturbance":
+    def with_defaults(cls, L: float | None = None, L_dot: float | None = None) -> Disturbance:
         """Fill missing values with the paper's and remember which were defaulted."""
-        d = []
+        d: list[str] = []
         if L is None:
             L, d = PAPER_L, d + ["L"]
         if L_dot is None:
@@ -150,7 +150,7 @@ class Disturbance:
         return cls(L=L, L_dot=L_dot, defaulted=tuple(d))
 
     def to_json(self) -> dict:
-        out = {"L": self.L, "L_dot": self.L_dot}
+        out: dict = {"L": self.L, "L_dot": self.L_dot}
         if self.defaulted:
             out["defaulted"] = list(self.defaulted)
         return out

@@ -18,7 +18,8 @@ from gainsynth.families.base import CertificateFamily, MethodResult, Verdict, bu
 from gainsynth.gains import Disturbance, Gains
 
 __all__ = ["FAMILIES", "ALL_METHODS", "DEFAULT_REQUIRE", "family", "resolve_methods", "resolve_require",
-           "method_options", "flat_options", "FLAT_OPTIONS", "CertifyReport", "certify", "run_methods", "as_gains", "json_key"]
+           "method_options", "flat_options", "FLAT_OPTIONS", "CertifyReport", "certify", "run_methods",
+           "as_gains", "json_key"]
 
 #: Registered families: method name -> "module:Class" (imported on first use).
 FAMILIES = {

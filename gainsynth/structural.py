@@ -16,7 +16,7 @@ a proof found with symbolic parameters holds for every admissible value.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
+from collections.abc import Sequence
 
 import sympy as sp
 

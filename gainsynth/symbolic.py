@@ -193,13 +193,13 @@ def verify_identity(dec: Decomposition) -> sp.Matrix:
 
 # ---- numeric patterns, cached ---------------------------------------------------
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def paper_decomposition() -> Decomposition:
     """The decomposition for the paper's chi (SymPy runs once per process)."""
     return decompose()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _lambdified():
     dec = paper_decomposition()
     fA = [sp.lambdify(dec.k, a, "numpy") for a in dec.A]
@@ -213,7 +213,7 @@ def numeric_patterns(k) -> tuple[list[np.ndarray], np.ndarray]:
     return [np.array(f(*k), dtype=float) for f in fA], np.array(fB(*k), dtype=float)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _polynomial_tables():
     """Each pattern entry as [(Fraction coeff, exponents of k1..k4)] for fast exact evaluation."""
     from fractions import Fraction

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -185,9 +185,11 @@ def solve_prop1(data: Prop1Data, *, solver: str = "CLARABEL", reduced: bool = Tr
     prob = cp.Problem(cp.Minimize(0), cons)
     out = solve(prob, solver, **solver_overrides)
     rec: dict = {"solver": out.to_json(), "reduced": reduced, "P1_margin": P1_MARGIN}
-    if out.status is SolveStatus.SOLVED and P1.value is not None:
-        vals = {"P1": P1.value, "P2": P2.value, "P3": P3.value, "P4": P4.value}
-        blocks = {f"Psi{i + 1}": (M, "<=0") for i, M in enumerate(numeric_lmi(data, vals, reduced=reduced))}
+    values = {"P1": P1.value, "P2": P2.value, "P3": P3.value, "P4": P4.value}
+    if out.status is SolveStatus.SOLVED and all(v is not None for v in values.values()):
+        vals: dict[str, np.ndarray] = {k: np.asarray(v) for k, v in values.items()}
+        blocks: dict[str, tuple[np.ndarray, Literal["<=0", ">=0"]]] = {
+            f"Psi{i + 1}": (M, "<=0") for i, M in enumerate(numeric_lmi(data, vals, reduced=reduced))}
         blocks["P1"] = (vals["P1"], ">=0")
         fc = float_check(blocks)
         rec["lambda_min_P1"] = float(np.linalg.eigvalsh((vals["P1"] + vals["P1"].T) / 2).min())

@@ -1,0 +1,67 @@
+"""Exit codes mean one thing each: 0 certified, 1 not certified, 2 bad input, 3 internal error."""
+import os
+import subprocess
+import sys
+
+import pytest
+
+from gainsynth import pipeline
+
+
+
+
+def test_internal_error_is_exit_3_one_line_no_traceback(run_cli, monkeypatch):
+    def boom(*a, **k):
+        raise RuntimeError("kaboom")
+    monkeypatch.setattr(pipeline, "run_methods", boom)
+    code, out, err = run_cli("certify", "--k", 30, 1, 0.5, 0.001, "--no-sim")
+    assert code == 3
+    assert err.startswith("internal error: RuntimeError: kaboom") and "Traceback" not in err
+    assert "--debug" in err and len(err.strip().splitlines()) == 2
+
+
+def test_debug_shows_the_traceback(run_cli, monkeypatch):
+    def boom(*a, **k):
+        raise RuntimeError("kaboom")
+    monkeypatch.setattr(pipeline, "run_methods", boom)
+    code, out, err = run_cli("--debug", "certify", "--k", 30, 1, 0.5, 0.001, "--no-sim")
+    assert code == 3 and "Traceback" in err and "kaboom" in err
+
+
+@pytest.mark.parametrize("method", ["prop1", "ellipsoid", "finite-time", "all"])
+def test_explain_every_method(run_cli, method):
+    code, out, err = run_cli("explain", method)
+    assert code == 0 and out.strip() and not err
+
+
+def test_save_to_a_directory_is_bad_input_before_any_work(run_cli, tmp_path, monkeypatch):
+    def never(*a, **k):
+        raise AssertionError("solved before checking --save")
+    monkeypatch.setattr(pipeline, "run_methods", never)
+    code, out, err = run_cli("certify", "--k", 30, 1, 0.5, 0.001, "--no-sim", "--save", tmp_path)
+    assert code == 2 and "is a directory" in err
+    assert os.listdir(tmp_path) == []
+
+
+def test_not_certified_is_exit_1(run_cli):
+    code, out, _ = run_cli("certify", "--k", 30, 1, 0.5, 0.001, "-m", "prop1", "--no-sim")
+    assert code == 1 and "infeasible" in out
+
+
+def test_version_and_short_help(run_cli):
+    code, out, _ = run_cli("--version")
+    assert code == 0 and out.startswith("gainsynth ")
+    for cmd in ("certify", "verify", "explain", "sweep", "check", "report", "search", "simulate"):
+        code, out, _ = run_cli(cmd, "-h")
+        assert code == 0 and "Usage:" in out, cmd
+
+
+def test_console_script_reports_internal_error_as_3():
+    code = ("import gainsynth.pipeline as p\n"
+            "def boom(*a, **k): raise ZeroDivisionError('x')\n"
+            "p.run_methods = boom\n"
+            "from gainsynth.cli import main\n"
+            "main(['certify', '--k', '30', '1', '0.5', '0.001', '--no-sim'])\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 3 and "internal error: ZeroDivisionError" in proc.stderr
+    assert "Traceback" not in proc.stderr
