@@ -19,8 +19,9 @@ def certify_text(report: CertifyReport) -> str:
     for name, r in report.results.items():
         mark = "*" if name == report.required else " "
         lines.append(f"{mark}{name:<12} {r.verdict.value:<11} " + _key_numbers(name, r))
-        for para in textwrap.wrap(r.reason, 96):
+        for para in textwrap.wrap(abbreviate_numbers(r.reason), 96):
             lines.append(f"    {para}")
+        lines.extend(_details(name, r))
     cc = report.cross_check
     if cc is not None:
         j = cc.to_json()
@@ -34,6 +35,55 @@ def certify_text(report: CertifyReport) -> str:
     return "\n".join(lines)
 
 
+#: Rationals longer than this are abbreviated in text output (the JSON keeps them whole).
+MAX_DIGITS = 24
+
+
+def abbreviate(q: str) -> str:
+    """A long exact rational "p/q" as "1.2346e+05 (exact: 213 digits)"; short ones unchanged."""
+    if len(q) <= MAX_DIGITS:
+        return q
+    from fractions import Fraction
+    try:
+        x = Fraction(q)
+    except (ValueError, ZeroDivisionError):
+        return q[:MAX_DIGITS] + "..."
+    digits = sum(c.isdigit() for c in q)
+    try:
+        approx = f"{float(x):.6g}"
+    except OverflowError:
+        approx = ("-" if x < 0 else "") + f"~1e{len(str(abs(x.numerator))) - len(str(x.denominator))}"
+    return f"{approx} (exact: {digits} digits)"
+
+
+def abbreviate_numbers(text: str) -> str:
+    """Abbreviate every long rational or integer inside ``text``."""
+    import re
+    return re.sub(r"-?\d+(?:/\d+)?", lambda m: abbreviate(m.group(0)), text)
+
+
+def _details(name: str, r) -> list[str]:
+    """Lines that only some options produce: the prop1 solver run, entry times, T bounds."""
+    e = r.evidence
+    out = []
+    run = e.get("solver_run") if name == "prop1" else None
+    if run:
+        sol = run.get("solver", {})
+        txt = f"    {sol.get('solver')} says {sol.get('raw_status')}"
+        if run.get("lambda_min_P1") is not None:
+            txt += f"; lambda_min(P1) = {run['lambda_min_P1']:.3g} (margin {run.get('P1_margin'):g})"
+        if run.get("witness_value") is not None:
+            txt += f"; rho^T Psi1 rho = {run['witness_value']:.3g} > 0 at its point"
+        out.append(txt)
+        for para in textwrap.wrap("rejected: " + str(run.get("why_rejected", "")), 92):
+            out.append(f"    {para}")
+    entry = e.get("entry") if name == "ellipsoid" else None
+    if entry:
+        out.append(f"    from x0: V0 = {entry['V0']:.4g}, V <= {entry['level']:g} after "
+                   f"T_entry = {_fmt(entry['T_entry'])} s")
+    return out
+
+
 def _key_numbers(name: str, r) -> str:
     e = r.evidence
     if name == "ellipsoid" and "bounds" in e:
@@ -45,7 +95,7 @@ def _key_numbers(name: str, r) -> str:
                     f"||S|| >= {_fmt(b['S_floor'])}, ||Z|| >= {_fmt(b['Z_floor'])}")
         return txt
     if name == "finite-time" and e.get("T_bound") is not None:
-        return f"T <= {_fmt(e['T_bound'])} s"
+        return f"from x0: S = 0 (and stays) after at most T = {_fmt(e['T_bound'])} s"
     if name == "prop1" and "witness" in e:
-        return f"witness v = ({', '.join(e['witness']['v'])}), A1 v = 0 exactly"
+        return f"witness v = ({', '.join(abbreviate(x) for x in e['witness']['v'])}), A1 v = 0 exactly"
     return ""
