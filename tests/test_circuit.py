@@ -21,9 +21,11 @@ from gainsynth.circuit import (
     parse_circuit,
     run_circuit,
 )
+from gainsynth.circuit.reference import reference_circuit
 from gainsynth.circuit.report import compare_with_expected, write_outputs
 from gainsynth.circuit.surfaces import viviani_curve
 from gainsynth.cli.simulate import simulate
+from gainsynth.errors import BadInputError
 
 TOLERANCE = 0.1
 EIGHT = 4  # 0-based index of the eight on a sphere (Table 2 row 5)
@@ -35,6 +37,7 @@ SURFACES = [
     HopfSurface(mu=2.0, gamma=0.5, plane=("z", "y"), c_prime_q=1.0, c_q=0.5, k_lq=3.0),
     VivianiSurface(alpha=-3.0, r_v=1.0),
     VivianiSurface(alpha=1.7, r_v=0.6),
+    VivianiSurface(alpha=-3.0, r_v=1.0, xz_rotation="mirrored"),
 ]
 
 
@@ -89,7 +92,7 @@ def test_surface_methods_accept_batches():
     surface = SURFACES[1]
     e = np.random.default_rng(0).normal(size=(5, 6))
     batched = surface.a(e, np.linspace(0, 1, 5))
-    single = np.array([surface.a(row, t) for row, t in zip(e, np.linspace(0, 1, 5))])
+    single = np.array([surface.a(row, t) for row, t in zip(e, np.linspace(0, 1, 5), strict=True)])
     np.testing.assert_allclose(batched, single)
 
 
@@ -115,11 +118,15 @@ def test_hopf_surface_has_a_limit_cycle_of_radius_sqrt_mu(mu, gamma, plane, r0):
     assert surface.radius == pytest.approx(np.sqrt(mu))
 
 
+@pytest.mark.parametrize("xz_rotation", ["printed", "mirrored"])
 @pytest.mark.parametrize("alpha,r_v", [(-3.0, 1.0), (2.0, 0.5)])
-def test_viviani_curve_33_lies_on_S4_and_on_the_sphere_and_cylinder(alpha, r_v):
-    surface = VivianiSurface(alpha=alpha, r_v=r_v)
+def test_viviani_curve_33_lies_on_S4_and_on_the_sphere_and_cylinder(alpha, r_v, xz_rotation):
+    surface = VivianiSurface(alpha=alpha, r_v=r_v, xz_rotation=xz_rotation)
     tau = np.linspace(0.0, 2 * np.pi / abs(alpha), 500)
-    e_pos, e_vel = viviani_curve(tau, alpha, r_v)
+    e_pos, e_vel = viviani_curve(tau, alpha, r_v, surface.xz_sign)
+    if xz_rotation == "mirrored":  # the mirror image x -> -x of the printed curve (33)
+        printed, _ = viviani_curve(tau, alpha, r_v)
+        np.testing.assert_allclose(e_pos, printed * [-1.0, 1.0, 1.0], atol=1e-15)
     S = surface.S(np.concatenate([e_pos, e_vel], axis=1), tau)
     assert np.abs(S).max() < 1e-12
     x, y, z = e_pos.T
@@ -146,7 +153,7 @@ def test_viviani_curve_is_off_the_surface_if_time_is_shifted():
 # --------------------------------------------------------------------------- runner
 def test_kernel_sliding_variable_equals_surface_objects(paper_result):
     r = paper_result
-    for seg, record in zip(r.circuit.segments, r.segments):
+    for seg, record in zip(r.circuit.segments, r.segments, strict=True):
         sl = r.segment_samples(seg.index)
         idx = np.arange(sl.start, sl.stop - 1)  # the end sample belongs to the next segment
         e = np.concatenate([r.errors[idx], r.velocities[idx]], axis=1)
@@ -180,7 +187,7 @@ def test_paper_references_follow_section_4(paper_result):
 
 def test_segments_are_contiguous_and_hit_their_boundaries(paper_result):
     r = paper_result
-    for a, b in zip(r.segments, r.segments[1:]):
+    for a, b in zip(r.segments[:-1], r.segments[1:], strict=True):
         np.testing.assert_array_equal(a.end, b.start)
         assert r.t[r.segment_samples(b.index).start] == pytest.approx(b.t0, abs=1e-12)
     assert r.t[-1] == pytest.approx(19.85)
@@ -241,11 +248,39 @@ def test_halving_dt_converges_to_first_order():
     assert change_fine < 0.7 * change_coarse
 
 
-def test_python_backend_matches_numba_backend():
-    short = dataclasses.replace(load_circuit("paper"), segments=load_circuit("paper").segments[:3])
-    fast = run_circuit(short, backend="auto")
-    slow = run_circuit(short, backend="python")
-    np.testing.assert_allclose(fast.positions, slow.positions, atol=1e-6)
+def _start_anchored_circuit_time():
+    """The paper circuit with the eight anchored at the vehicle and on circuit time."""
+    return replace_segment(load_circuit("paper"), EIGHT, reference_from="start", reference=None,
+                           reference_offset=(0.0, 0.05, 0.0), time_origin="circuit")
+
+
+@pytest.mark.parametrize("make,tight", [
+    (lambda: load_circuit("paper"), False),
+    (lambda: load_circuit("paper-table2"), False),
+    (lambda: load_circuit("paper").with_options(gains=(30.0, 0.0, 0.5, 0.0)), False),  # classical STA
+    (lambda: load_circuit("paper-table2").with_options(activation="step", integrators="carry",
+                                                       disturbance="none"), True),
+    (_start_anchored_circuit_time, False),
+], ids=["paper", "paper-table2", "classical-sta", "step-carry-undisturbed", "start-anchored-circuit-time"])
+def test_compiled_kernel_matches_the_independent_python_reference(make, tight):
+    """The numba kernel against gainsynth.circuit.reference, a separate per-step loop over
+    plain floats that re-derives every surface (incl. the mirrored (29)) from the equations.
+
+    With the exponential activation and the sine disturbance, last-bit differences of exp
+    and sin between numba and math are amplified by the discontinuous controller to ~1e-6 m
+    (docs/circuit.md, "Speed"); with a step activation and no disturbance the two agree to
+    rounding."""
+    circuit = make()
+    fast = run_circuit(circuit)
+    slow = reference_circuit(circuit)
+    atol = 1e-10 if tight else 1e-5
+    np.testing.assert_allclose(fast.positions, np.array(slow["positions"]), atol=atol)
+    np.testing.assert_allclose([s.end for s in fast.segments], np.array(slow["ends"]), atol=atol)
+    np.testing.assert_allclose(fast.references, np.array(slow["references"]), atol=1e-12)
+    np.testing.assert_allclose(fast.t, slow["t"], atol=1e-12)
+    if tight:
+        np.testing.assert_allclose(fast.controls, np.array(slow["controls"]), atol=1e-8)
+        np.testing.assert_allclose(fast.sliding, np.array(slow["sliding"]), atol=1e-10)
 
 
 @pytest.mark.parametrize("disturbance", ["none", "paper"])
@@ -327,7 +362,7 @@ def test_missing_field_error_names_file_segment_and_field(tmp_path, monkeypatch)
     with pytest.raises(CircuitError) as info:
         load_circuit(path)
     assert str(info.value) == "circuit.toml: segment 3 ('looping'): missing field 'mu'"
-    assert isinstance(info.value, ValueError)
+    assert isinstance(info.value, BadInputError) and isinstance(info.value, ValueError)
 
 
 @pytest.mark.parametrize("mutate,expected", [
@@ -344,6 +379,12 @@ def test_missing_field_error_names_file_segment_and_field(tmp_path, monkeypatch)
     (lambda d: d["simulation"].update(dt=0.0), "[simulation]: field 'dt' must be > 0"),
     (lambda d: d["disturbance"].update(kind="gust"), "[disturbance]: field 'kind' must be one of"),
     (lambda d: d["controller"].update(gains=[1.0, 2.0, 3.0]), "[controller]: field 'gains'"),
+    (lambda d: d["controller"].update(gains=[30.0, -1.0, 0.5, 0.0]),
+     "[controller]: field 'gains': k2 must be >= 0, got -1.0"),
+    (lambda d: d["controller"].update(gains=[30.0, 1.0, 0.0, 0.0]),
+     "[controller]: field 'gains': k3 must be > 0, got 0.0"),
+    (lambda d: d["segments"][4].update(xz_rotation="flipped"),
+     "segment 5 ('eight on a sphere'): field 'xz_rotation' must be one of 'printed', 'mirrored'"),
     (lambda d: d.pop("segments"), "missing field 'segments'"),
 ])
 def test_malformed_circuit_messages(mutate, expected):
@@ -366,19 +407,39 @@ def test_invalid_toml_syntax_and_unknown_circuit(tmp_path):
 
 
 @pytest.mark.parametrize("options,expected", [
-    (dict(dt=0.0), "dt must be a positive number"),
-    (dict(dt=-1e-3), "dt must be a positive number"),
-    (dict(disturbance="gust"), "unknown disturbance 'gust'"),
-    (dict(gains=(30, 1, 0.5)), "gains must be four positive numbers"),
+    (dict(dt=0.0), "dt must be > 0, got 0.0"),
+    (dict(dt=-1e-3), "dt must be > 0, got -0.001"),
+    (dict(dt=float("nan")), "dt must be finite"),
+    (dict(activation_n=0), "activation_n must be > 0"),
+    (dict(disturbance="gust"), "disturbance: unknown disturbance 'gust'"),
+    (dict(gains=(30, 1, 0.5)), "gains: expected 4 gains"),
+    (dict(gains=(0, 1, 0.5, 0)), "gains: k1 must be > 0, got 0.0"),
+    (dict(gains=(30, -1, 0.5, 0)), "gains: k2 must be >= 0, got -1.0"),
+    (dict(gains=(30, 1, 0.5, -0.1)), "gains: k4 must be >= 0, got -0.1"),
+    (dict(gains="30,1,0.5,0"), "gains: expected four gains"),
     (dict(activation="linear"), "activation must be one of"),
     (dict(integrators="sometimes"), "integrators must be one of"),
     (dict(time_origin="now"), "time_origin must be one of"),
-    (dict(backend="gpu"), "unknown backend 'gpu'"),
 ])
-def test_bad_run_options_raise_circuit_error(options, expected):
+def test_bad_run_options_raise_circuit_error_naming_the_option_not_the_file(options, expected):
     with pytest.raises(CircuitError) as info:
         run_circuit("paper", **options)
-    assert expected in str(info.value) and "\n" not in str(info.value)
+    message = str(info.value)
+    assert expected in message and "\n" not in message
+    assert "paper.toml" not in message  # the file is not at fault
+
+
+def test_classical_sta_gains_are_accepted_like_certify():
+    """k2 = k4 = 0 is the classical super-twisting algorithm: valid for certify, valid here."""
+    from gainsynth.gains import Gains
+
+    r = run_circuit("paper", gains=Gains(30.0, 0.0, 0.5, 0.0))
+    assert r.options.gains == (30.0, 0.0, 0.5, 0.0)
+    sl = r.segment_samples(2)
+    z_rate = np.diff(r.integrators[sl], axis=0)[:-1] / np.diff(r.t[sl])[:-1, None]
+    S = r.sliding[sl][:-2]
+    norm = np.linalg.norm(S, axis=1, keepdims=True)
+    np.testing.assert_allclose(z_rate, -0.5 * S / norm, atol=1e-9)  # Z' = -k3 S/||S||, no k4 term
 
 
 def test_builtin_paper_circuit_loads_table1():
@@ -395,7 +456,7 @@ def test_write_outputs_tables(tmp_path, paper_result):
     written = write_outputs(paper_result, tmp_path, plots=False)
     segments = json.loads((tmp_path / "segments.json").read_text())["segments"]
     assert len(segments) == 9
-    for seg, record in zip(segments, paper_result.segments):
+    for seg, record in zip(segments, paper_result.segments, strict=True):
         assert {"name", "t0", "t1", "start", "end"} <= set(seg)
         assert seg["end"] == pytest.approx(list(record.end))
     comparison = json.loads((tmp_path / "table2_comparison.json").read_text())
@@ -409,12 +470,10 @@ def test_write_outputs_tables(tmp_path, paper_result):
     np.testing.assert_allclose(data["positions"], paper_result.positions)
 
 
-def test_position_figure_is_a_png(tmp_path, paper_result):
-    from gainsynth.circuit.plots import plot_position
+def test_position_figure_is_a_png(paper_result):
+    from gainsynth.circuit.plots import plot_position, render_png
     fig = plot_position(paper_result)
-    path = tmp_path / "fig10.png"
-    fig.savefig(path)
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert render_png(fig)[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(fig.axes[0].lines) >= 3
 
 
@@ -440,18 +499,26 @@ def cli_app():
 
 @pytest.mark.parametrize("args,expected", [
     (["--circuit", "no-such-circuit"], "unknown circuit 'no-such-circuit'"),
-    (["--dt", "0"], "dt must be a positive number"),
-    (["--dt", "-0.01"], "dt must be a positive number"),
-    (["--disturbance", "gust"], "unknown disturbance 'gust'"),
-    (["--gains", "1,2"], "--gains must be four"),
-    (["--integrators", "sometimes"], "integrators must be one of"),
+    (["--dt", "0"], "error: --dt must be > 0, got 0.0"),
+    (["--dt", "-0.01"], "error: --dt must be > 0, got -0.01"),
+    (["--dt", "nan"], "error: --dt must be finite"),
+    (["--activation-n", "0"], "error: --activation-n must be > 0"),
+    (["--tolerance", "0"], "error: --tolerance must be > 0"),
+    (["--disturbance", "gust"], "error: --disturbance: unknown disturbance 'gust'"),
+    (["--gains", "1,2"], "error: --gains must be four comma-separated numbers"),
+    (["--gains", "a,b,c,d"], "error: --gains must be four comma-separated numbers"),
+    (["--gains", "0,1,0.5,0"], "error: --gains: k1 must be > 0, got 0.0"),
+    (["--gains", "30,-1,0.5,0"], "error: --gains: k2 must be >= 0, got -1.0"),
+    (["--activation", "linear"], "error: --activation must be one of"),
+    (["--integrators", "sometimes"], "error: --integrators must be one of"),
 ])
 def test_cli_bad_input_exits_2_with_one_error_line(tmp_path, args, expected):
     result = CliRunner().invoke(cli_app(), ["simulate", "--out", str(tmp_path / "o"), *args])
     assert result.exit_code == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and expected in lines[0]
-    assert "Traceback" not in result.output
+    assert "paper.toml" not in lines[0]  # a command-line value is not the file's fault
+    assert "Traceback" not in result.output and result.stdout == ""
     assert not (tmp_path / "o").exists()
 
 

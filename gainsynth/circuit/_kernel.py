@@ -1,9 +1,13 @@
-"""Per-step integration kernel of the circuit (compiled with numba when available).
+"""Per-step integration kernel of the circuit, compiled with numba.
 
 The closed loop is sequential in time (the control at step ``k`` depends on
 the state at step ``k``), so it cannot be vectorised over time; it is written
-as a flat scalar loop that numba compiles to machine code.  Without numba the
-same source runs as plain Python (slow but identical).
+as a flat scalar loop that numba compiles to machine code through
+:func:`gainsynth._jit.njit` (cache in the user cache directory, never inside
+the installed package).  This module imports numba: only
+:func:`gainsynth.circuit.circuit.run_circuit` imports it, on first use.  The
+independent pure-Python integrator that the tests and the benchmark compare
+it with is :mod:`gainsynth.circuit.reference`.
 
 Discretisation (documented in ``docs/circuit.md``): the controller is sampled
 at the start of each step and held (zero-order hold); the point mass (1) is a
@@ -14,38 +18,26 @@ integrator ``Z`` of (43) is advanced by explicit Euler.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
+from gainsynth._jit import njit
 from gainsynth.circuit import surfaces as _surfaces
 
-try:  # numba is optional: it makes the kernel ~100x faster.
-    import numba as _numba
-except ImportError:  # pragma: no cover - exercised only without numba
-    _numba = None
-
-HAVE_NUMBA = _numba is not None
-
-__all__ = ["HAVE_NUMBA", "integrate_circuit", "integrate_circuit_python",
-           "ACTIVATION_CODES", "INTEGRATOR_CODES", "REFERENCE_CODES"]
+__all__ = ["integrate_circuit", "warm_up", "ACTIVATION_CODES", "INTEGRATOR_CODES", "REFERENCE_CODES"]
 
 ACTIVATION_CODES = {"exponential": 0, "step": 1}
 INTEGRATOR_CODES = {"reset": 0, "carry": 1, "free-running": 2}
 REFERENCE_CODES = {"absolute": 0, "previous": 1, "start": 2}
 
 
-def _jit(function):
-    if _numba is None:
-        return function
-    return _numba.njit(cache=True, nogil=True)(function)
-
-
-_log_term = _jit(_surfaces.log_term)
-_log_term_slope = _jit(_surfaces.log_term_slope)
-_hopf_terms = _jit(_surfaces.hopf_terms)
-_hopf_jacobian = _jit(_surfaces.hopf_jacobian)
-_viviani_terms = _jit(_surfaces.viviani_terms)
-_viviani_y_time_derivative = _jit(_surfaces.viviani_y_time_derivative)
+_log_term = njit(_surfaces.log_term)
+_log_term_slope = njit(_surfaces.log_term_slope)
+_hopf_terms = njit(_surfaces.hopf_terms)
+_hopf_jacobian = njit(_surfaces.hopf_jacobian)
+_viviani_terms = njit(_surfaces.viviani_terms)
+_viviani_y_time_derivative = njit(_surfaces.viviani_y_time_derivative)
 
 
 def _pick(axis, ia, ib, value_a, value_b, value_q):
@@ -57,7 +49,7 @@ def _pick(axis, ia, ib, value_a, value_b, value_q):
     return value_q
 
 
-_pick = _jit(_pick)
+_pick = njit(_pick)
 
 
 def _surface_eval(kind, prm, e0, e1, e2, d0, d1, d2, tau):
@@ -87,14 +79,14 @@ def _surface_eval(kind, prm, e0, e1, e2, d0, d1, d2, tau):
         return (_pick(0, ia, ib, Sa, Sb, Sq), _pick(1, ia, ib, Sa, Sb, Sq),
                 _pick(2, ia, ib, Sa, Sb, Sq), _pick(0, ia, ib, aa, ab, aq),
                 _pick(1, ia, ib, aa, ab, aq), _pick(2, ia, ib, aa, ab, aq))
-    # Viviani's window (29)
-    alpha, r_v = prm[0], prm[1]
-    hx, hy, hz = _viviani_terms(e0, e2, tau, alpha, r_v)
-    return (d0 + hx, d1 + hy, d2 + hz,
-            2.0 * alpha * d2, _viviani_y_time_derivative(tau, alpha, r_v), -2.0 * alpha * d0)
+    # Viviani's window (29); prm[2] = +1 as printed, -1 with the x-z rotation mirrored
+    alpha, r_v, xz_sign = prm[0], prm[1], prm[2]
+    hx, hy, hz = _viviani_terms(e0, e2, tau, alpha, r_v, xz_sign)
+    return (d0 + hx, d1 + hy, d2 + hz, 2.0 * xz_sign * alpha * d2,
+            _viviani_y_time_derivative(tau, alpha, r_v), -2.0 * xz_sign * alpha * d0)
 
 
-_surface_eval_impl = _jit(_surface_eval)
+_surface_eval_impl = njit(_surface_eval)
 
 
 def _integrate(kinds, params, ref_rule, refs_in, offsets, t0s, t1s, nsteps,
@@ -230,7 +222,7 @@ def _integrate(kinds, params, ref_rule, refs_in, offsets, t0s, t1s, nsteps,
     out_z[k, 0], out_z[k, 1], out_z[k, 2] = Z[m, 0], Z[m, 1], Z[m, 2]
 
 
-_integrate_jit = _jit(_integrate)
+_integrate_jit = njit(_integrate)
 
 
 _warmed_up = False
@@ -243,10 +235,8 @@ def warm_up():
     integration only.  Returns the seconds spent (0 after the first call).
     """
     global _warmed_up
-    if _warmed_up or _numba is None:
+    if _warmed_up:
         return 0.0
-    import time
-
     started = time.perf_counter()
     one = np.ones(1)
     f3 = np.zeros((1, 3))
@@ -262,20 +252,12 @@ def warm_up():
 
 
 def integrate_circuit(*args):
-    """Run the compiled kernel (numba) or, without numba, the Python one.
+    """Run the compiled kernel.
 
     Parameters
     ----------
     *args
-        See ``gainsynth.circuit.circuit._kernel_arguments``; the output arrays
-        (the last nine arguments) are filled in place.
+        See ``gainsynth.circuit.circuit.run_circuit``; the output arrays (the last
+        nine arguments) are filled in place.
     """
     _integrate_jit(*args)
-
-
-def integrate_circuit_python(*args):
-    """Run the same kernel loop as interpreted Python (reference / fallback).
-
-    The per-surface helper is still the compiled one when numba is present.
-    """
-    _integrate(*args)

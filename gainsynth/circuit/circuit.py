@@ -15,23 +15,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gainsynth.circuit import _kernel
-from gainsynth.circuit.errors import CircuitError
+from gainsynth.circuit.errors import CircuitDivergedError
 from gainsynth.circuit.spec import (
-    ACTIVATIONS,
-    INTEGRATOR_MODES,
     TIME_ORIGINS,
     Circuit,
-    Disturbance,
+    SinusoidalDisturbance,
+    check_choice,
+    check_positive,
     load_circuit,
-    resolve_disturbance,
 )
 
-__all__ = ["BACKENDS", "RunOptions", "SegmentRecord", "CircuitResult", "run_circuit",
+__all__ = ["DIVERGENCE_LIMIT", "RunOptions", "SegmentRecord", "CircuitResult", "run_circuit",
            "load_circuit"]
 
-#: Integration back ends: ``"auto"`` picks numba when it is installed.
-BACKENDS = ("auto", "numba", "python")
+#: A run has diverged when a position (m) or velocity (m/s) component exceeds this in
+#: magnitude, or any recorded value is not finite.  The paper's circuit stays within
+#: 7 m and 10 m/s; a million is far beyond any flight and far below overflow.
+DIVERGENCE_LIMIT = 1e6
 
 
 @dataclass(frozen=True)
@@ -51,12 +51,10 @@ class RunOptions:
         ``n`` of (74).
     integrators : {"reset", "carry", "free-running"}
         ``Z`` handling (see ``docs/circuit.md``).
-    disturbance : Disturbance
+    disturbance : SinusoidalDisturbance
         Matched disturbance.
     time_origin : {"segment", "circuit"} or None
         Overrides every time-dependent segment's ``time_origin`` when not None.
-    backend : str
-        Back end actually used (``"numba"`` or ``"python"``).
     """
 
     gains: tuple
@@ -64,16 +62,14 @@ class RunOptions:
     activation: str
     activation_n: float
     integrators: str
-    disturbance: Disturbance
+    disturbance: SinusoidalDisturbance
     time_origin: str | None
-    backend: str
 
     def describe(self):
         """JSON-serialisable description."""
         return {"gains": list(self.gains), "dt": self.dt, "activation": self.activation,
                 "activation_n": self.activation_n, "integrators": self.integrators,
-                "disturbance": self.disturbance.describe(), "time_origin": self.time_origin,
-                "backend": self.backend}
+                "disturbance": self.disturbance.describe(), "time_origin": self.time_origin}
 
 
 @dataclass(frozen=True)
@@ -208,30 +204,29 @@ class CircuitResult:
         last = int(np.searchsorted(self.segment_index, index, side="right"))
         return slice(first, min(last + 1, self.t.size))
 
-    def worst_end_deviation(self):
-        """Largest end-point deviation from the published values (None if none published)."""
-        values = [s.end_deviation for s in self.segments if s.end_deviation is not None]
-        return max(values) if values else None
-
-
-def _choose_backend(backend):
-    if backend not in BACKENDS:
-        raise CircuitError(f"unknown backend {backend!r} (known: {', '.join(BACKENDS)})")
-    if backend == "numba" and not _kernel.HAVE_NUMBA:
-        raise CircuitError("backend 'numba' requested but numba is not installed")
-    if backend == "auto":
-        return "numba" if _kernel.HAVE_NUMBA else "python"
-    return backend
-
 
 def _steps_per_segment(circuit, dt):
     return np.array([max(1, int(math.ceil((s.t1 - s.t0) / dt - 1e-9))) for s in circuit.segments],
                     dtype=np.int64)
 
 
+def _first_divergent_sample(arrays):
+    """Index of the first sample out of bounds (see :data:`DIVERGENCE_LIMIT`), or None.
+
+    Only positions and velocities are checked: while they are finite and bounded, so
+    are the errors, surfaces, controls and integrators computed from them.  The fast
+    path is four NaN-propagating reductions per array (a few tenths of a ms).
+    """
+    state = (arrays["positions"], arrays["velocities"])
+    if all(-DIVERGENCE_LIMIT <= values.min() and values.max() <= DIVERGENCE_LIMIT for values in state):
+        return None
+    with np.errstate(invalid="ignore"):
+        ok = np.logical_and.reduce([(np.abs(values) <= DIVERGENCE_LIMIT).all(axis=1) for values in state])
+    return int(np.argmin(ok))
+
+
 def run_circuit(circuit="paper", *, gains=None, dt=None, activation=None, activation_n=None,
-                integrators=None, disturbance=None, time_origin=None, backend="auto",
-                reach_tolerance=1e-2):
+                integrators=None, disturbance=None, time_origin=None, reach_tolerance=1e-2):
     """Fly a circuit with one super-twisting controller per segment.
 
     The closed loop is the point mass (1), ``p'' = u_bar + xi``, with
@@ -241,9 +236,10 @@ def run_circuit(circuit="paper", *, gains=None, dt=None, activation=None, activa
     Parameters
     ----------
     circuit : Circuit, str or path
-        A circuit, a built-in name (``"paper"``) or a TOML file.
-    gains : sequence of 4 floats, optional
-        ``(k1, k2, k3, k4)``; default: the circuit's (paper: ``(30, 1, 0.5, 0.001)``).
+        A circuit, a built-in name (``"paper"``, ``"paper-table2"``) or a TOML file.
+    gains : sequence of 4 floats or gainsynth.gains.Gains, optional
+        ``(k1, k2, k3, k4)`` with ``k1, k3 > 0`` and ``k2, k4 >= 0`` (the rule of
+        ``certify``); default: the circuit's (paper: ``(30, 1, 0.5, 0.001)``).
     dt : float, optional
         Maximum integration step (s); default: the circuit's (paper: ``1e-3``).
     activation : {"exponential", "step"}, optional
@@ -252,13 +248,11 @@ def run_circuit(circuit="paper", *, gains=None, dt=None, activation=None, activa
         ``n`` of (74); default: the circuit's (paper: 20).
     integrators : {"reset", "carry", "free-running"}, optional
         Super-twisting integrator handling; default: the circuit's (``"reset"``).
-    disturbance : Disturbance, str or mapping, optional
+    disturbance : SinusoidalDisturbance, str or mapping, optional
         Preset name (``"paper"``, ``"none"``), object, or TOML-style table;
         default: the circuit's.
     time_origin : {"segment", "circuit"}, optional
         Override the time origin of every time-dependent surface.
-    backend : {"auto", "numba", "python"}
-        Integration kernel.
     reach_tolerance : float
         ``||S||`` threshold used for :attr:`SegmentRecord.reach_time`.
 
@@ -269,33 +263,29 @@ def run_circuit(circuit="paper", *, gains=None, dt=None, activation=None, activa
     Raises
     ------
     CircuitError
-        Bad circuit or option (``dt <= 0``, unknown disturbance, ...).
+        Bad circuit or option (``dt <= 0``, ``k1 <= 0``, unknown disturbance, ...);
+        the message names the option, or the file for a bad file.
+    CircuitDivergedError
+        The closed loop diverged (a position or velocity beyond
+        :data:`DIVERGENCE_LIMIT`, or a non-finite value), e.g. for a step far too
+        large for the gains; the result is attached as ``exc.result``.
     """
+    from gainsynth.circuit import _kernel  # imports numba: only when a circuit is flown
+
     circuit = load_circuit(circuit)
-    changes = {}
-    if gains is not None:
-        gains = tuple(gains)
-        changes["gains"] = gains
-    if dt is not None:
-        changes["dt"] = dt
-    if activation is not None:
-        changes["activation"] = activation
-    if activation_n is not None:
-        changes["activation_n"] = activation_n
-    if integrators is not None:
-        changes["integrators"] = integrators
-    if disturbance is not None:
-        changes["disturbance"] = resolve_disturbance(disturbance)
+    changes = {name: value for name, value in
+               (("gains", gains), ("dt", dt), ("activation", activation),
+                ("activation_n", activation_n), ("integrators", integrators),
+                ("disturbance", disturbance)) if value is not None}
     if changes:
         circuit = circuit.with_options(**changes)
-    if time_origin is not None and time_origin not in TIME_ORIGINS:
-        raise CircuitError(f"time_origin must be one of {', '.join(TIME_ORIGINS)}, got {time_origin!r}")
-    assert circuit.activation in ACTIVATIONS and circuit.integrators in INTEGRATOR_MODES
-    used_backend = _choose_backend(backend)
+    if time_origin is not None:
+        check_choice(time_origin, TIME_ORIGINS, "time_origin")
+    reach_tolerance = check_positive(reach_tolerance, "reach_tolerance")
     options = RunOptions(gains=tuple(float(g) for g in circuit.gains), dt=float(circuit.dt),
                          activation=circuit.activation, activation_n=float(circuit.activation_n),
                          integrators=circuit.integrators, disturbance=circuit.disturbance,
-                         time_origin=time_origin, backend=used_backend)
+                         time_origin=time_origin)
 
     segs = circuit.segments
     nseg = len(segs)
@@ -324,13 +314,27 @@ def run_circuit(circuit="paper", *, gains=None, dt=None, activation=None, activa
             amp, omega, phase, offset,
             out_t, out["positions"], out["velocities"], out["errors"], out["controls"],
             out["sliding"], out["integrators"], out_seg, refs_out)
-    kernel = _kernel.integrate_circuit if used_backend == "numba" else _kernel.integrate_circuit_python
-    if used_backend == "numba":
-        _kernel.warm_up()
+    _kernel.warm_up()
     started = time.perf_counter()
-    kernel(*args)
+    _kernel.integrate_circuit(*args)
     elapsed = time.perf_counter() - started
+    bad = _first_divergent_sample(out)
+    with np.errstate(all="ignore" if bad is not None else "warn"):
+        records = _segment_records(segs, nsteps, out_t, out, refs_out, reach_tolerance)
+    result = CircuitResult(circuit=circuit, options=options, t=out_t, segment_index=out_seg,
+                           segments=records, elapsed=elapsed, **out)
+    if bad is not None:
+        seg = circuit.segments[int(out_seg[bad])]
+        raise CircuitDivergedError(
+            f"simulation diverged at t = {out_t[bad]:.6g} s in {seg.label}: position or velocity "
+            f"beyond {DIVERGENCE_LIMIT:g} (or not finite) with dt = {options.dt:g} s and gains "
+            f"{', '.join(f'{g:g}' for g in options.gains)}; reduce dt",
+            time=float(out_t[bad]), segment=seg.index, result=result)
+    return result
 
+
+def _segment_records(segs, nsteps, out_t, out, refs_out, reach_tolerance):
+    """Per-segment summaries of a finished run."""
     boundaries = np.concatenate([[0], np.cumsum(nsteps)])
     sliding_norm = np.sqrt(np.einsum("ij,ij->i", out["sliding"], out["sliding"]))
     records = []
@@ -351,5 +355,4 @@ def run_circuit(circuit="paper", *, gains=None, dt=None, activation=None, activa
             expected_start=None if seg.expected_start is None else np.array(seg.expected_start),
             expected_end=None if seg.expected_end is None else np.array(seg.expected_end),
             reach_time=reach_time, sliding_rms=sliding_rms, steps=int(nsteps[m])))
-    return CircuitResult(circuit=circuit, options=options, t=out_t, segment_index=out_seg,
-                         segments=records, elapsed=elapsed, **out)
+    return records

@@ -3,21 +3,24 @@
 Colours follow the paper's text on Figure 10 (x yellow, y violet, z red:
 "straight line parallel to the Y axis ... the yellow and red curves remain
 constant").  Segment boundaries are drawn as dotted vertical lines and
-numbered as in Table 2.
+numbered as in Table 2.  Every figure carries a subtitle with the circuit, the
+gains, the disturbance bounds ``L`` (and ``L_dot``) and the step.
+
+This module imports matplotlib (slow): :mod:`gainsynth.circuit.report` imports it
+only when figures are written.  Figures are built with matplotlib's object API
+(no pyplot, so no global figure state) and rendered to PNG bytes, which the caller
+writes atomically.
 """
 from __future__ import annotations
 
-from pathlib import Path
+import io
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.transforms import blended_transform_factory
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.transforms import blended_transform_factory  # noqa: E402
-
-__all__ = ["AXIS_COLOURS", "FIGURES", "plot_all", "plot_position", "plot_error", "plot_xy",
-           "plot_xz", "plot_3d", "plot_controls", "plot_sliding"]
+__all__ = ["AXIS_COLOURS", "FIGURES", "figure_subtitle", "render_png", "render_all", "plot_position",
+           "plot_error", "plot_xy", "plot_xz", "plot_3d", "plot_controls", "plot_sliding"]
 
 #: MATLAB-like colours used for the x, y and z curves.
 AXIS_COLOURS = ("#EDB120", "#7E2F8E", "#D95319")
@@ -39,6 +42,34 @@ def _plot_indices(result):
     return np.unique(keep)
 
 
+def _g(value):
+    return f"{value:.3g}"
+
+
+def figure_subtitle(result):
+    """One line naming what was flown: circuit, gains, disturbance bounds ``L`` (``L_dot``), step.
+
+    ``L`` bounds ``||xi||`` and ``L_dot`` bounds ``||d xi/dt||``
+    (:meth:`~gainsynth.circuit.spec.SinusoidalDisturbance.bound`); ``L_dot`` is
+    shown when the disturbance varies in time.
+    """
+    opts = result.options
+    dist = opts.disturbance
+    L, L_dot = dist.bound(), dist.rate_bound()
+    text = (f"{result.circuit.name}: k1..k4 = {', '.join(_g(k) for k in opts.gains)};  "
+            f"disturbance '{dist.name or dist.kind}': L = {_g(L)} m/s$^2$")
+    if L_dot > 0:
+        text += f", $\\dot L$ = {_g(L_dot)} m/s$^3$"
+    dt = opts.dt
+    return text + f";  dt = {_g(dt * 1e3)} ms" if dt < 0.1 else text + f";  dt = {_g(dt)} s"
+
+
+def _titles(fig, ax, result, title):
+    """Figure title on top, the run's subtitle (gains, L, dt) just above the axes."""
+    fig.suptitle(title, fontsize=11)
+    ax.set_title(figure_subtitle(result), fontsize=8, color="0.25", pad=14)
+
+
 def _segment_guides(ax, result, *, labels=True):
     for seg in result.segments[1:]:
         ax.axvline(seg.t0, color="0.6", lw=0.6, ls=":", zorder=0)
@@ -56,18 +87,18 @@ def _time_axes(ax, result):
 
 
 def _three_curves(result, values, ylabel, names, title):
-    fig, ax = plt.subplots(figsize=(7.0, 4.2))
+    fig = Figure(figsize=(7.0, 4.4), layout="constrained")
+    ax = fig.add_subplot()
     idx = _plot_indices(result)
     for c in range(3):
         ax.plot(result.t[idx], values[idx, c], color=AXIS_COLOURS[c], lw=1.6, label=names[c])
     _time_axes(ax, result)
     ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize=11, pad=14)
+    _titles(fig, ax, result, title)
     span = np.ptp(values)
     ax.set_ylim(values.min() - 0.06 * span, values.max() + 0.06 * span)
     _segment_guides(ax, result)
     ax.legend(loc="lower left", fontsize=9, framealpha=0.9)
-    fig.tight_layout()
     return fig
 
 
@@ -83,8 +114,9 @@ def plot_error(result):
                          "Error (cf. Figure 11)")
 
 
-def _plane(result, i, j, names, title):
-    fig, ax = plt.subplots(figsize=(6.0, 5.2))
+def _plane(result, i, j, names, title, legend_loc):
+    fig = Figure(figsize=(6.4, 5.4), layout="constrained")
+    ax = fig.add_subplot()
     p = result.positions
     idx = _plot_indices(result)
     ax.plot(p[idx, i], p[idx, j], color=_PATH_COLOUR, lw=1.4)
@@ -95,45 +127,50 @@ def _plane(result, i, j, names, title):
     ax.set_ylabel(f"{names[1]} (m)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, color="0.88", lw=0.6)
-    ax.set_title(title, fontsize=11)
-    ax.legend(loc="best", fontsize=8, framealpha=0.9)
-    fig.tight_layout()
+    fig.suptitle(title, fontsize=11)
+    ax.set_title(figure_subtitle(result), fontsize=8, color="0.25")
+    ax.legend(loc=legend_loc, fontsize=8, framealpha=0.9)
     return fig
 
 
 def plot_xy(result):
     """Figure 12: path projected on the XY plane."""
-    return _plane(result, 0, 1, ("X", "Y"), "Position evolution (2D): XY plane (cf. Figure 12)")
+    return _plane(result, 0, 1, ("X", "Y"), "Position evolution (2D): XY plane (cf. Figure 12)",
+                  "lower right")
 
 
 def plot_xz(result):
     """Figure 13: path projected on the XZ plane."""
-    return _plane(result, 0, 2, ("X", "Z"), "Position evolution (2D): XZ plane (cf. Figure 13)")
+    return _plane(result, 0, 2, ("X", "Z"), "Position evolution (2D): XZ plane (cf. Figure 13)",
+                  "upper right")
 
 
 def plot_3d(result, *, elev=25.0, azim=-60.0, title="Position evolution (3D) (cf. Figure 14)"):
     """Figures 14-15: 3D path seen from ``(elev, azim)``."""
-    fig = plt.figure(figsize=(6.8, 5.6))
+    fig = Figure(figsize=(7.0, 6.0), layout="constrained")
     ax = fig.add_subplot(projection="3d")
     p = result.positions
     idx = _plot_indices(result)
-    ax.plot(p[idx, 0], p[idx, 1], p[idx, 2], color=_PATH_COLOUR, lw=1.3)
-    ax.scatter(*p[0], color="k", s=18, depthshade=False)
+    ax.plot(p[idx, 0], p[idx, 1], p[idx, 2], color=_PATH_COLOUR, lw=1.3, label="path")
+    ax.scatter(*p[0], color="k", s=18, depthshade=False, label="start / end")
     ends = np.array([s.end for s in result.segments])
-    ax.scatter(ends[:, 0], ends[:, 1], ends[:, 2], color="#A2142F", s=10, depthshade=False)
+    ax.scatter(ends[:, 0], ends[:, 1], ends[:, 2], color="#A2142F", s=12, depthshade=False,
+               label="segment ends (Table 2 rows)")
     ax.set_xlabel("X (m)")
     ax.set_ylabel("Y (m)")
     ax.set_zlabel("Z (m)")
     spans = np.ptp(p, axis=0)
-    ax.set_box_aspect(np.maximum(spans, 0.2 * spans.max()))
+    ax.set_box_aspect(np.maximum(spans, 0.2 * spans.max()), zoom=0.88)  # room for the axis labels
     ax.view_init(elev=elev, azim=azim)
-    ax.set_title(title, fontsize=11)
-    fig.tight_layout()
+    fig.suptitle(title, fontsize=11)
+    ax.set_title(figure_subtitle(result), fontsize=8, color="0.25")
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
     return fig
 
 
 def _stacked(result, values, names, ylabel_fmt, title, *, clip_quantile=None):
-    fig, axes = plt.subplots(3, 1, figsize=(7.0, 6.4), sharex=True)
+    fig = Figure(figsize=(7.0, 6.6), layout="constrained")
+    axes = fig.subplots(3, 1, sharex=True)
     idx = _plot_indices(result)
     for c, ax in enumerate(axes):
         ax.plot(result.t[idx], values[idx, c], color=AXIS_COLOURS[c], lw=1.1)
@@ -150,8 +187,7 @@ def _stacked(result, values, names, ylabel_fmt, title, *, clip_quantile=None):
                         bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1})
         _segment_guides(ax, result, labels=(c == 0))
     axes[-1].set_xlabel("Time (s)")
-    axes[0].set_title(title, fontsize=11, pad=14)
-    fig.tight_layout()
+    _titles(fig, axes[0], result, title)
     return fig
 
 
@@ -163,7 +199,7 @@ def plot_controls(result):
 
 def plot_sliding(result):
     """Sliding variables ``S`` of the active surface (not a figure of the paper)."""
-    return _stacked(result, result.sliding, ("x", "y", "z"), "$S_{}$",
+    return _stacked(result, result.sliding, ("x", "y", "z"), "$S_{}$ (m/s)",
                     "Sliding variables of the active surface", clip_quantile=0.98)
 
 
@@ -181,28 +217,20 @@ FIGURES = {
 }
 
 
-def plot_all(result, out_dir):
-    """Write every figure of :data:`FIGURES` into ``out_dir``.
+def render_png(fig):
+    """PNG bytes of ``fig`` at the figures' resolution."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=_DPI)
+    return buffer.getvalue()
+
+
+def render_all(result):
+    """Yield ``(file name, PNG bytes)`` for every figure of :data:`FIGURES`, one at a time.
 
     Parameters
     ----------
     result : CircuitResult
         A finished run.
-    out_dir : path
-        Existing or new directory.
-
-    Returns
-    -------
-    dict of str to Path
-        File name to written path.
     """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = {}
     for name, make in FIGURES.items():
-        fig = make(result)
-        path = out_dir / name
-        fig.savefig(path, dpi=_DPI)
-        plt.close(fig)
-        written[name] = path
-    return written
+        yield name, render_png(make(result))

@@ -4,27 +4,32 @@ A circuit is a sequence of contiguous segments, each flown by one STVSMC on
 one sliding surface (Table 1 of the paper).  The packaged ``paper.toml`` is the
 circuit of Tables 1-2; users can write their own file in the same format (see
 ``docs/circuit.md``).  Every malformed input raises :class:`CircuitError` with
-a one-line message naming the file, the segment and the field.
+a one-line message naming the file, the segment and the field; a bad run
+option (a Python argument of :func:`run_circuit` or a command-line value) names
+the option, never the file.
 """
 from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
 from gainsynth.circuit.errors import CircuitError
 from gainsynth.circuit.surfaces import (
     AXIS_INDEX,
+    XZ_ROTATIONS,
     HopfSurface,
     LogarithmicLineSurface,
     SlidingSurface,
     VivianiSurface,
 )
+from gainsynth.errors import BadInputError
+from gainsynth.gains import Gains, positive
 
 __all__ = [
     "ACTIVATIONS",
@@ -32,13 +37,16 @@ __all__ = [
     "REFERENCE_RULES",
     "TIME_ORIGINS",
     "DISTURBANCE_PRESETS",
-    "Disturbance",
+    "SinusoidalDisturbance",
     "Segment",
     "Circuit",
     "builtin_circuits",
     "load_circuit",
     "parse_circuit",
     "resolve_disturbance",
+    "check_gains",
+    "check_positive",
+    "check_choice",
 ]
 
 #: Activation laws: ``"exponential"`` is (74) as printed; ``"step"`` switches hard.
@@ -57,8 +65,12 @@ DISTURBANCE_KINDS = ("sine", "constant", "none")
 # disturbance
 # --------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Disturbance:
-    """Per-axis matched disturbance ``xi_i(t) = A_i sin(w_i t + phi_i) + b_i``.
+class SinusoidalDisturbance:
+    """Per-axis matched disturbance signal ``xi_i(t) = A_i sin(w_i t + phi_i) + b_i``.
+
+    This is the signal the simulated vehicle feels.  It is not the bound
+    assumption ``||xi|| <= L`` of the certificates (:class:`gainsynth.gains.Disturbance`);
+    :meth:`bound` and :meth:`rate_bound` give the ``L`` and ``L_dot`` it satisfies.
 
     Parameters
     ----------
@@ -89,17 +101,30 @@ class Disturbance:
         return tuple(np.asarray(v, dtype=float) for v in
                      (self.amplitude, self.frequency, self.phase, self.offset))
 
+    def bound(self):
+        """``L`` with ``||xi(t)|| <= L`` for all ``t``: ``sqrt(sum_i (|A_i| + |b_i|)^2)``.
+
+        Attained when every axis peaks at once (the paper's 0.35 sin(3.5 t) on all
+        three axes gives ``0.35 sqrt(3)``, :data:`gainsynth.gains.PAPER_L`).
+        """
+        return math.sqrt(sum((abs(a) + abs(b)) ** 2 for a, b in zip(self.amplitude, self.offset, strict=True)))
+
+    def rate_bound(self):
+        """``L_dot`` with ``||d xi/dt|| <= L_dot``: ``sqrt(sum_i (A_i w_i)^2)``."""
+        return math.sqrt(sum((a * w) ** 2 for a, w in zip(self.amplitude, self.frequency, strict=True)))
+
     def describe(self):
-        """JSON-serialisable description."""
+        """JSON-serialisable description (with the bounds ``L`` and ``L_dot``)."""
         return {"name": self.name or self.kind, "kind": self.kind,
                 "amplitude": list(self.amplitude), "frequency": list(self.frequency),
-                "phase": list(self.phase), "offset": list(self.offset)}
+                "phase": list(self.phase), "offset": list(self.offset),
+                "L": self.bound(), "L_dot": self.rate_bound()}
 
 
 #: Named disturbances accepted by ``run_circuit(disturbance=...)`` and the CLI.
 DISTURBANCE_PRESETS = {
-    "paper": Disturbance("sine", (0.35,) * 3, (3.5,) * 3, (0.0,) * 3, (0.0,) * 3, "paper"),
-    "none": Disturbance("none", name="none"),
+    "paper": SinusoidalDisturbance("sine", (0.35,) * 3, (3.5,) * 3, (0.0,) * 3, (0.0,) * 3, "paper"),
+    "none": SinusoidalDisturbance("none", name="none"),
 }
 
 
@@ -188,7 +213,7 @@ class Circuit:
         ``n`` of (74).
     integrators : {"reset", "carry", "free-running"}
         Handling of the super-twisting integrators ``Z`` across segments.
-    disturbance : Disturbance
+    disturbance : SinusoidalDisturbance
         Matched disturbance ``xi(t)``.
     """
 
@@ -203,12 +228,7 @@ class Circuit:
     activation: str = "exponential"
     activation_n: float = 20.0
     integrators: str = "reset"
-    disturbance: Disturbance = field(default_factory=lambda: DISTURBANCE_PRESETS["paper"])
-
-    @property
-    def t_start(self):
-        """Start time of the first segment."""
-        return self.segments[0].t0
+    disturbance: SinusoidalDisturbance = field(default_factory=lambda: DISTURBANCE_PRESETS["paper"])
 
     @property
     def t_end(self):
@@ -216,10 +236,28 @@ class Circuit:
         return self.segments[-1].t1
 
     def with_options(self, **changes):
-        """Return a copy with some fields replaced (validated like a TOML file)."""
-        new = replace(self, **changes)
-        _validate_options(new, new.source)
-        return new
+        """Return a copy with some run options replaced.
+
+        Parameters
+        ----------
+        **changes
+            Any of ``gains``, ``dt``, ``activation``, ``activation_n``,
+            ``integrators``, ``disturbance`` (see :func:`run_circuit`).  Each value
+            is validated; an error names the option (``dt must be > 0, got 0.0``),
+            not the circuit's file, which is not at fault.
+
+        Raises
+        ------
+        CircuitError
+            Unknown option or invalid value.
+        """
+        checked = {}
+        for name, value in changes.items():
+            check = _OPTION_CHECKS.get(name)
+            if check is None:
+                raise CircuitError(f"unknown run option {name!r} (known: {', '.join(_OPTION_CHECKS)})")
+            checked[name] = check(value, name)
+        return replace(self, **checked)
 
     def describe(self):
         """JSON-serialisable description."""
@@ -313,7 +351,7 @@ _COMMON_SEGMENT_FIELDS = {"name", "surface", "t0", "t1", "reference", "reference
 _SURFACE_FIELDS = {
     "line": {"c_prime", "c", "k_l"},
     "hopf": {"mu", "gamma", "plane", "c_prime_q", "c_q", "k_lq"},
-    "viviani": {"alpha", "r_v", "time_origin"},
+    "viviani": {"alpha", "r_v", "time_origin", "xz_rotation"},
 }
 
 
@@ -337,7 +375,8 @@ def _parse_surface(kind, table):
                            k_lq=table.number("k_lq", check=_non_negative, what=">= 0"))
     if kind == "viviani":
         return VivianiSurface(alpha=table.number("alpha", check=lambda v: v != 0.0, what="non-zero"),
-                              r_v=table.number("r_v", check=_positive, what="> 0"))
+                              r_v=table.number("r_v", check=_positive, what="> 0"),
+                              xz_rotation=table.choice("xz_rotation", XZ_ROTATIONS, "printed"))
     raise AssertionError(kind)  # pragma: no cover - guarded by the caller
 
 
@@ -391,69 +430,111 @@ def _parse_disturbance(data, where):
     name = table.string("name", kind)
     zero = (0.0, 0.0, 0.0)
     if kind == "sine":
-        return Disturbance("sine", table.vector("amplitude", scalar_ok=True),
+        return SinusoidalDisturbance("sine", table.vector("amplitude", scalar_ok=True),
                            table.vector("frequency", scalar_ok=True),
                            table.vector("phase", zero, required=False, scalar_ok=True), zero, name)
     extra = sorted({"amplitude", "frequency", "phase"} & set(data))
     if extra:
         raise CircuitError(f"{where}: field {extra[0]!r} is not used by kind = {kind!r}")
     if kind == "constant":
-        return Disturbance("constant", offset=table.vector("value", scalar_ok=True), name=name)
+        return SinusoidalDisturbance("constant", offset=table.vector("value", scalar_ok=True), name=name)
     if table.has("value"):
         raise CircuitError(f"{where}: field 'value' is not used by kind = 'none'")
-    return Disturbance("none", name=name)
+    return SinusoidalDisturbance("none", name=name)
 
 
 def resolve_disturbance(spec, *, where="disturbance"):
-    """Turn a run option into a :class:`Disturbance`.
+    """Turn a run option into a :class:`SinusoidalDisturbance`.
 
     Parameters
     ----------
-    spec : Disturbance, str or mapping
+    spec : SinusoidalDisturbance, str or mapping
         An object, a preset name from :data:`DISTURBANCE_PRESETS`, or a table
         in the TOML ``[disturbance]`` format.
     where : str
-        Prefix for error messages.
+        Name of the option, the prefix of error messages (``"--disturbance"`` in the CLI).
 
     Returns
     -------
-    Disturbance
+    SinusoidalDisturbance
 
     Raises
     ------
     CircuitError
         Unknown preset name or malformed table.
     """
-    if isinstance(spec, Disturbance):
+    if isinstance(spec, SinusoidalDisturbance):
         return spec
     if isinstance(spec, str):
         if spec not in DISTURBANCE_PRESETS:
-            raise CircuitError(f"unknown disturbance {spec!r} (known: {', '.join(DISTURBANCE_PRESETS)})")
+            raise CircuitError(f"{where}: unknown disturbance {spec!r} (known: {', '.join(DISTURBANCE_PRESETS)})")
         return DISTURBANCE_PRESETS[spec]
     if isinstance(spec, Mapping):
         return _parse_disturbance(spec, where)
     raise CircuitError(f"{where}: expected a disturbance name or table, got {type(spec).__name__}")
 
 
-def _validate_options(circuit, source):
-    gains = circuit.gains
-    if (len(gains) != 4 or any(isinstance(g, bool) or not isinstance(g, (int, float))
-                               or not math.isfinite(g) or g <= 0 for g in gains)):
-        raise CircuitError(f"{source}: gains must be four positive numbers (k1, k2, k3, k4), got {gains!r}")
-    if isinstance(circuit.dt, bool) or not isinstance(circuit.dt, (int, float)) \
-            or not math.isfinite(circuit.dt) or circuit.dt <= 0:
-        raise CircuitError(f"{source}: dt must be a positive number, got {circuit.dt!r}")
-    if circuit.activation not in ACTIVATIONS:
-        raise CircuitError(f"{source}: activation must be one of {', '.join(ACTIVATIONS)}, "
-                           f"got {circuit.activation!r}")
-    if isinstance(circuit.activation_n, bool) or not isinstance(circuit.activation_n, (int, float)) \
-            or not math.isfinite(circuit.activation_n) or circuit.activation_n <= 0:
-        raise CircuitError(f"{source}: activation_n must be a positive number, got {circuit.activation_n!r}")
-    if circuit.integrators not in INTEGRATOR_MODES:
-        raise CircuitError(f"{source}: integrators must be one of {', '.join(INTEGRATOR_MODES)}, "
-                           f"got {circuit.integrators!r}")
-    if not isinstance(circuit.disturbance, Disturbance):
-        raise CircuitError(f"{source}: disturbance must be a Disturbance")
+# --------------------------------------------------------------------------
+# run-option checks: one rule for a file, a Python argument and a CLI value
+# --------------------------------------------------------------------------
+def check_gains(value, where="gains"):
+    """Validate super-twisting gains with :class:`gainsynth.gains.Gains` (the rule ``certify`` uses).
+
+    ``k1, k3 > 0`` and ``k2, k4 >= 0`` (``k2 = k4 = 0`` is the classical STA).
+
+    Parameters
+    ----------
+    value : sequence of 4 numbers or Gains
+    where : str
+        Source named in the error: ``"gains"``, ``"--gains"`` or ``"file.toml: [controller]: field 'gains'"``.
+
+    Returns
+    -------
+    tuple of 4 floats
+
+    Raises
+    ------
+    CircuitError
+        One line naming ``where``, e.g. ``--gains: k1 must be > 0, got 0.0``.
+    """
+    if isinstance(value, Gains):
+        return value.as_tuple()
+    if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__iter__"):
+        raise CircuitError(f"{where}: expected four gains k1, k2, k3, k4, got {value!r}")
+    values = list(value)
+    if any(isinstance(v, bool) for v in values):
+        raise CircuitError(f"{where}: gains must be numbers, got {values!r}")
+    try:
+        return Gains.from_sequence(values).as_tuple()
+    except BadInputError as exc:
+        raise CircuitError(f"{where}: {exc}") from None
+
+
+def check_positive(value, where):
+    """Return ``value`` as a float; :class:`CircuitError` naming ``where`` unless finite and > 0."""
+    if isinstance(value, bool):
+        raise CircuitError(f"{where} must be a number, got {value!r}")
+    try:
+        return positive(where, value)
+    except BadInputError as exc:
+        raise CircuitError(str(exc)) from None
+
+
+def check_choice(value, choices, where):
+    """Return ``value`` if it is one of ``choices``; else :class:`CircuitError` naming ``where``."""
+    if not isinstance(value, str) or value not in choices:
+        raise CircuitError(f"{where} must be one of {', '.join(repr(c) for c in choices)}, got {value!r}")
+    return value
+
+
+_OPTION_CHECKS = {
+    "gains": check_gains,
+    "dt": check_positive,
+    "activation": lambda v, where: check_choice(v, ACTIVATIONS, where),
+    "activation_n": check_positive,
+    "integrators": lambda v, where: check_choice(v, INTEGRATOR_MODES, where),
+    "disturbance": lambda v, where: resolve_disturbance(v, where=where),
+}
 
 
 def parse_circuit(data, source="<memory>"):
@@ -489,7 +570,7 @@ def parse_circuit(data, source="<memory>"):
     if not isinstance(raw_segments, list) or not raw_segments:
         raise CircuitError(f"{source}: field 'segments' must be a non-empty array of tables")
     segments = tuple(_parse_segment(i, s, source) for i, s in enumerate(raw_segments))
-    for prev, seg in zip(segments, segments[1:]):
+    for prev, seg in zip(segments[:-1], segments[1:], strict=True):
         if not math.isclose(prev.t1, seg.t0, rel_tol=0.0, abs_tol=1e-9):
             raise CircuitError(f"{source}: {seg.label}: field 't0' must equal t1 = {prev.t1!r} of "
                                f"{prev.label} (segments are contiguous), got {seg.t0!r}")
@@ -502,7 +583,8 @@ def parse_circuit(data, source="<memory>"):
         description=head.string("description", ""),
         initial_position=head.vector("initial_position", defaults.initial_position, required=False),
         initial_velocity=head.vector("initial_velocity", defaults.initial_velocity, required=False),
-        gains=ctrl.vector("gains", defaults.gains, required=False, length=4, check=_positive, what="> 0"),
+        gains=check_gains(ctrl.vector("gains", defaults.gains, required=False, length=4),
+                          f"{source}: [controller]: field 'gains'"),
         dt=sim.number("dt", defaults.dt, required=False, check=_positive, what="> 0"),
         activation=ctrl.choice("activation", ACTIVATIONS, defaults.activation),
         activation_n=ctrl.number("activation_n", defaults.activation_n, required=False,
@@ -510,7 +592,6 @@ def parse_circuit(data, source="<memory>"):
         integrators=ctrl.choice("integrators", INTEGRATOR_MODES, defaults.integrators),
         disturbance=disturbance,
     )
-    _validate_options(circuit, source)
     return circuit
 
 

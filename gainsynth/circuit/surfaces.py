@@ -32,12 +32,12 @@ import numpy as np
 
 __all__ = [
     "AXIS_INDEX",
+    "XZ_ROTATIONS",
     "PARAMETER_LENGTH",
     "SlidingSurface",
     "LogarithmicLineSurface",
     "HopfSurface",
     "VivianiSurface",
-    "SURFACE_TYPES",
     "log_term",
     "log_term_slope",
     "hopf_terms",
@@ -52,6 +52,9 @@ AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 
 #: Length of the flat parameter vector handed to the compiled kernel.
 PARAMETER_LENGTH = 9
+
+#: Readings of the x-z coupling of (29) (see :class:`VivianiSurface`).
+XZ_ROTATIONS = ("printed", "mirrored")
 
 #: Integer codes of the surface kinds used by the compiled kernel.
 LINE_CODE, HOPF_CODE, VIVIANI_CODE = 0, 1, 2
@@ -127,7 +130,7 @@ def hopf_jacobian(e_a, e_b, mu, gamma):
             -mu + e_a * e_a + 3.0 * e_b * e_b)
 
 
-def viviani_terms(e_x, e_z, tau, alpha, r_v):
+def viviani_terms(e_x, e_z, tau, alpha, r_v, xz_sign=1.0):
     """Non-velocity part of Viviani's-window surface (29).
 
     Parameters
@@ -138,16 +141,20 @@ def viviani_terms(e_x, e_z, tau, alpha, r_v):
         Time argument of :math:`\\cos(\\alpha t)`.
     alpha, r_v : float
         Angular parameter and sphere radius of (32).
+    xz_sign : float
+        ``+1`` for (29) as printed; ``-1`` mirrors the x-z rotation (the sign of the
+        coupling terms of the x and z rows), which reverses the sense in which the
+        eight's x-z circle is flown (``docs/circuit.md``, circuit ``paper-table2``).
 
     Returns
     -------
     tuple
-        ``(h_x, h_y, h_z) = (-alpha r_v + 2 alpha e_z, -alpha r_v cos(alpha tau),
-        -2 alpha e_x)``.
+        ``(h_x, h_y, h_z) = (s (-alpha r_v + 2 alpha e_z), -alpha r_v cos(alpha tau),
+        -2 s alpha e_x)`` with ``s = xz_sign``.
     """
-    return (-alpha * r_v + 2.0 * alpha * e_z,
+    return (xz_sign * (-alpha * r_v + 2.0 * alpha * e_z),
             -alpha * r_v * np.cos(alpha * tau) + 0.0 * e_x,
-            -2.0 * alpha * e_x)
+            -2.0 * xz_sign * alpha * e_x)
 
 
 def viviani_y_time_derivative(tau, alpha, r_v):
@@ -161,7 +168,7 @@ def viviani_y_time_derivative(tau, alpha, r_v):
     return alpha * alpha * r_v * np.sin(alpha * tau)
 
 
-def viviani_curve(tau, alpha, r_v):
+def viviani_curve(tau, alpha, r_v, xz_sign=1.0):
     """Viviani's window (33)-(36) translated so that it starts at the origin.
 
     Parameters
@@ -170,6 +177,9 @@ def viviani_curve(tau, alpha, r_v):
         Curve parameter (time).
     alpha, r_v : float
         Parameters of (32).
+    xz_sign : float
+        ``-1`` gives the mirror image ``x -> -x`` of the curve, the solution of the
+        mirrored surface (see :func:`viviani_terms`).
 
     Returns
     -------
@@ -179,8 +189,8 @@ def viviani_curve(tau, alpha, r_v):
     """
     tau = np.asarray(tau, dtype=float)
     s, c = np.sin(alpha * tau), np.cos(alpha * tau)
-    e_pos = np.stack([r_v * c * s, r_v * s, r_v - r_v * c * c], axis=-1)
-    e_vel = np.stack([alpha * r_v * (c * c - s * s), alpha * r_v * c,
+    e_pos = np.stack([xz_sign * r_v * c * s, r_v * s, r_v - r_v * c * c], axis=-1)
+    e_vel = np.stack([xz_sign * alpha * r_v * (c * c - s * s), alpha * r_v * c,
                       2.0 * alpha * r_v * s * c], axis=-1)
     return e_pos, e_vel
 
@@ -274,10 +284,6 @@ class SlidingSurface(ABC):
     def sliding_velocity(self, e_pos, t=0.0):
         """Velocity field on the surface ``S = 0``: ``de_p/dt = -h(e_p, t)``."""
         return -self.h(e_pos, t)
-
-    def control(self, e, t, v):
-        """Equivalent-control part of (42): ``u = -a(e, t) + v``."""
-        return -self.a(e, t) + np.asarray(v, dtype=float)
 
 
 def _vec3(value, name):
@@ -427,10 +433,16 @@ class VivianiSurface(SlidingSurface):
         Angular parameter :math:`\\alpha` (period ``2 pi / |alpha|``).
     r_v : float
         Sphere radius :math:`r_v`.
+    xz_rotation : {"printed", "mirrored"}
+        ``"printed"``: (29) as printed.  ``"mirrored"``: the signs of the x-z
+        coupling (the x and z rows' non-velocity terms) are flipped, so the x-z
+        circle is flown the other way round (the reading that reproduces Table 2,
+        ``docs/circuit.md``).
     """
 
     alpha: float = -3.0
     r_v: float = 1.0
+    xz_rotation: str = "printed"
 
     kind: ClassVar[str] = "viviani"
     code: ClassVar[int] = VIVIANI_CODE
@@ -439,23 +451,25 @@ class VivianiSurface(SlidingSurface):
     def __post_init__(self):
         object.__setattr__(self, "alpha", float(self.alpha))
         object.__setattr__(self, "r_v", float(self.r_v))
+        if self.xz_rotation not in XZ_ROTATIONS:
+            raise ValueError(f"xz_rotation must be one of {', '.join(XZ_ROTATIONS)}, got {self.xz_rotation!r}")
 
     @property
-    def period(self):
-        """Time for one full eight, ``2 pi / |alpha|``."""
-        return float(2.0 * np.pi / abs(self.alpha)) if self.alpha else float("inf")
+    def xz_sign(self):
+        """``+1`` for the printed x-z rotation, ``-1`` for the mirrored one."""
+        return 1.0 if self.xz_rotation == "printed" else -1.0
 
     def h(self, e_pos, t=0.0):
         e_pos = np.asarray(e_pos, dtype=float)
         t = np.broadcast_to(np.asarray(t, dtype=float), e_pos.shape[:-1])
-        hx, hy, hz = viviani_terms(e_pos[..., 0], e_pos[..., 2], t, self.alpha, self.r_v)
+        hx, hy, hz = viviani_terms(e_pos[..., 0], e_pos[..., 2], t, self.alpha, self.r_v, self.xz_sign)
         return np.stack([hx, hy, hz], axis=-1)
 
     def h_jacobian(self, e_pos, t=0.0):
         e_pos = np.asarray(e_pos, dtype=float)
         jac = np.zeros(e_pos.shape + (3,))
-        jac[..., 0, 2] = 2.0 * self.alpha
-        jac[..., 2, 0] = -2.0 * self.alpha
+        jac[..., 0, 2] = 2.0 * self.xz_sign * self.alpha
+        jac[..., 2, 0] = -2.0 * self.xz_sign * self.alpha
         return jac
 
     def h_time_derivative(self, e_pos, t=0.0):
@@ -467,12 +481,10 @@ class VivianiSurface(SlidingSurface):
 
     def kernel_parameters(self):
         out = np.zeros(PARAMETER_LENGTH)
-        out[:2] = [self.alpha, self.r_v]
+        out[:3] = [self.alpha, self.r_v, self.xz_sign]
         return out
 
     def describe(self):
-        return {"kind": self.kind, "equation": self.equation, "alpha": self.alpha, "r_v": self.r_v}
+        return {"kind": self.kind, "equation": self.equation, "alpha": self.alpha, "r_v": self.r_v,
+                "xz_rotation": self.xz_rotation}
 
-
-#: Surface classes by their TOML ``surface`` name.
-SURFACE_TYPES = {cls.kind: cls for cls in (LogarithmicLineSurface, HopfSurface, VivianiSurface)}
