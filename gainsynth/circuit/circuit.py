@@ -30,7 +30,7 @@ __all__ = ["DIVERGENCE_LIMIT", "RunOptions", "SegmentRecord", "CircuitResult", "
 
 #: A run has diverged when a position (m) or velocity (m/s) component exceeds this in
 #: magnitude, or any recorded value is not finite.  The paper's circuit stays within
-#: 7 m and 10 m/s; a million is far beyond any flight and far below overflow.
+#: 7.1 m and 12 m/s; a million is far beyond any flight and far below overflow.
 DIVERGENCE_LIMIT = 1e6
 
 
