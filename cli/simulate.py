@@ -12,8 +12,10 @@ Exit codes (also in the command's help and ``docs/circuit.md``):
 * 1: a negative result.  The simulation diverged (nothing is written), or
   ``--require-table2`` was given and some segment ends farther than
   ``--tolerance`` from its published end point (the outputs are written).
-* 2: bad input (a bad option or circuit file), one line on stderr, nothing run
-  or written.
+* 2: bad input (a bad option, circuit file or output directory), one line on
+  stderr, nothing run or written (an I/O failure while writing is reported the
+  same way; files already written stay complete, see ``write_outputs``).
+* 3: internal error, mapped by the ``gainsynth`` entry point (``cli/app.py``).
 """
 from __future__ import annotations
 
@@ -131,7 +133,8 @@ def simulate(
       0  flown, outputs written (the Table 2 comparison is informational)
       1  negative result: the simulation diverged (nothing written), or
          --require-table2 and a segment ends beyond --tolerance (outputs written)
-      2  bad input (option or circuit file): one error line, nothing written
+      2  bad input (option, circuit file or output directory): one error line
+      3  internal error (a bug: please report it)
     """
     try:
         options = _options(dt, disturbance, gains, activation_n, activation, integrators, tolerance)
@@ -160,7 +163,7 @@ def simulate(
     except CircuitError as exc:
         _fail(str(exc), 2)
     except OSError as exc:
-        _fail(f"cannot write outputs to {str(out)!r}: {exc.strerror or exc}", 1)
+        _fail(f"cannot write outputs to {str(out)!r}: {exc.strerror or exc}", 2)
 
     rows = compare_with_expected(result, tolerance)
     summary = comparison_summary(rows, tolerance)
