@@ -33,6 +33,16 @@ def check_writable(path: str | os.PathLike) -> Path:
     return p
 
 
+def _read_umask() -> int:
+    mask = os.umask(0)      # the only portable way to read it; done once, at import
+    os.umask(mask)
+    return mask
+
+
+#: The process umask, read once at import (reading it later would race with other threads).
+_UMASK = _read_umask()
+
+
 def atomic_write(path: str | os.PathLike, data: str | bytes, *, fsync: bool = True) -> Path:
     """Write ``data`` (text as UTF-8) to ``path`` atomically and return the path.
 
@@ -47,6 +57,7 @@ def atomic_write(path: str | os.PathLike, data: str | bytes, *, fsync: bool = Tr
     payload = data.encode("utf-8") if isinstance(data, str) else data
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.resolve().parent)
     try:
+        os.fchmod(fd, 0o666 & ~_UMASK)      # mkstemp makes 0600; a normal file gets 0666 & ~umask
         with os.fdopen(fd, "wb") as fh:
             fh.write(payload)
             fh.flush()

@@ -32,3 +32,9 @@ def test_failure_mid_write_leaves_old_content_and_no_temp(tmp_path, monkeypatch)
     with pytest.raises(OSError, match="disk full"):
         atomic_write(p, "new")
     assert p.read_text() == "old" and os.listdir(tmp_path) == ["a.json"]
+
+
+def test_written_file_has_normal_permissions(tmp_path):
+    import gainsynth._io as io
+    p = atomic_write(tmp_path / "f.txt", "x")
+    assert p.stat().st_mode & 0o777 == 0o666 & ~io._UMASK
