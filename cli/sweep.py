@@ -38,7 +38,6 @@ def sweep(
         help="Method whose verdict marks a point as passed (default ellipsoid)."),
     gamma: float | None = typer.Option(None, "--gamma", help="Proposition 1's gamma (default 1)."),
     beta: float | None = typer.Option(None, "--beta", help="Proposition 1's beta (default 1)."),
-    minimise: str | None = typer.Option(None, "--minimise", help="Ellipsoid objective: S or Z (default S)."),
     resume: bool = typer.Option(False, "--resume",
         help="Continue the sweep in OUT (refused if OUT holds a different grid)."),
     executor: str = typer.Option("process", "--executor", help="process (local worker processes), dask, or inline."),
@@ -72,10 +71,6 @@ def sweep(
     for opt, number in (("gamma", gamma), ("beta", beta)):
         if number is not None:
             options[opt] = number
-    if minimise is not None:
-        if minimise.upper() not in ("S", "Z"):
-            _fail(f"--minimise must be S or Z, got {minimise!r}")
-        options["minimise"] = minimise.upper()
     if chunk_size is not None and chunk_size < 1:
         _fail(f"--chunk-size must be >= 1, got {chunk_size}")
     spec = GridSpec.build(ranges, methods, require or file_cfg.get("require"), options)

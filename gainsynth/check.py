@@ -14,7 +14,7 @@ A check file is TOML::
     # max_T_bound = 5.0               # (finite-time settling bound)
     # min_margin = 1e-8               # least float re-check slack of the required certificate
     # methods = ["ellipsoid", "finite-time"]
-    # [gainset.options]  gamma = 1.0, beta = 1.0, minimise = "S"
+    # [gainset.options]  gamma = 1.0, beta = 1.0 (prop1), x0 = [...] (ellipsoid, finite-time)
 
 :func:`load_check_file` validates everything before anything is solved and
 raises :class:`BadInputError` naming the line (TOML syntax), or the gain set,
@@ -44,7 +44,7 @@ LIMITS = {
 GAINSET_FIELDS = ("name", "k", "L", "L_dot", "require", "methods", "min_margin", "options",
                   "description", *LIMITS)
 TOP_LEVEL_FIELDS = ("gainset", "min_margin")
-OPTION_FIELDS = {"gamma": "positive", "beta": "positive", "minimise": "S|Z", "x0": "6 numbers"}
+OPTION_FIELDS = {"gamma": "positive", "beta": "positive", "x0": "6 numbers"}
 #: The built-in families; a limit is read from its LIMITS method unless the gain set requires a plug-in.
 BUILTIN_METHODS = ("prop1", "ellipsoid", "finite-time")
 
@@ -54,7 +54,7 @@ def limit_source(key: str, require: str) -> str:
 
     The built-in provider (ellipsoid for ``max_S_norm``/``max_Z_norm``,
     finite-time for ``max_T_bound``), or the required method when that is a
-    plug-in family registered in :data:`gainsynth.certify.FAMILIES`.
+    plug-in family registered in :data:`gainsynth.pipeline.FAMILIES`.
     """
     return LIMITS[key][1] if require in BUILTIN_METHODS else require
 
@@ -192,7 +192,7 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
         field and line).
     """
     from gainsynth._toml import read_toml
-    from gainsynth.certify import resolve_methods
+    from gainsynth.pipeline import resolve_methods
 
     path = Path(path)
     data, text = read_toml(path)
@@ -293,7 +293,7 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
                     clean_opts[key] = positive(key, _number(value))
                 except BadInputError as exc:
                     raise bad("options", str(exc)) from None
-            elif key == "x0":
+            else:
                 try:
                     vals = [float(_number(v)) for v in value] if isinstance(value, list) else []
                 except (BadInputError, TypeError, ValueError):
@@ -301,10 +301,6 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
                 if len(vals) != 6 or not all(math.isfinite(v) for v in vals):
                     raise bad("options", f"x0 must be 6 finite numbers [S1, S2, S3, Z1, Z2, Z3], got {value!r}")
                 clean_opts[key] = tuple(vals)
-            else:
-                if not isinstance(value, str) or value.upper() not in ("S", "Z"):
-                    raise bad("options", f"minimise must be \"S\" or \"Z\", got {value!r}")
-                clean_opts[key] = value.upper()
         out.append(GainSetSpec(name, gains, disturbance, require, methods, limits, min_margin, clean_opts, hline))
     return out, top
 
@@ -316,7 +312,7 @@ def check_gainset(spec: GainSetSpec, *, min_margin: float | None = None) -> Gain
     ``min_margin`` (the command line's) and the gain set's own apply
     together: the stricter one wins.
     """
-    from gainsynth.certify import json_key
+    from gainsynth.pipeline import json_key
     from gainsynth.sweep.evidence import certify_point, key_numbers, row_verdicts
 
     res = GainSetResult(spec)

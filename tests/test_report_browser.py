@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from test_sweep import FAKE
 
-from gainsynth import certify as cert_mod
+from gainsynth import pipeline as cert_mod
 from gainsynth.report import build_report
 from gainsynth.sweep import GridSpec, run_sweep
 

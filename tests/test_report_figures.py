@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from test_sweep import FAKE
 
-from gainsynth import certify as cert_mod
+from gainsynth import pipeline as cert_mod
 from gainsynth.report import Grid, bounds_figure, line_figures, load_sweep, region_figure
 from gainsynth.sweep import GridSpec, run_sweep
 

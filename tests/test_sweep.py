@@ -8,16 +8,22 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
-from gainsynth import certify as cert_mod
+from gainsynth import pipeline as cert_mod
 from gainsynth.errors import BadInputError
-from gainsynth.families.base import MethodResult, Verdict
+from gainsynth.families.base import MethodResult, Recheck, Verdict
 from gainsynth.sweep import RESULTS_FILE, SPEC_FILE, GridSpec, load_grid_file, load_results, parse_axis, run_sweep
 
 TESTS = Path(__file__).resolve().parent
+
+
+@dataclass(frozen=True)
+class FakeOptions:
+    fake_sleep: float = 0.0
 
 
 class FakeFamily:
@@ -29,11 +35,10 @@ class FakeFamily:
     """
 
     name = "fake"
-    #: the verdict each kind of certificate data proves (read by gainsynth.sweep.evidence)
-    data_verdicts = {"fake-certificate": "certified"}
+    Options = FakeOptions
 
-    def certify(self, gains, disturbance, **options):
-        time.sleep(float(options.get("fake_sleep", 0.0)))
+    def certify(self, gains, disturbance, options):
+        time.sleep(float(options.fake_sleep))
         k1, _k2, k3, _k4 = gains.as_tuple()
         margin = k1 * k3 - 4 * disturbance.L
         if margin > 0.5:
@@ -53,14 +58,17 @@ class FakeFamily:
         k1, _k2, k3, _k4 = gains.as_tuple()
         return {"kind": "fake-certificate", "k1": k1, "k3": k3, "L": disturbance.L}
 
-    def verify_data(self, data, gains, disturbance, claimed=None):
+    def verify_data(self, data, gains, disturbance):
+        """Re-derive the verdict from the data alone: certified only if it is for these gains and holds."""
         k1, _k2, k3, _k4 = gains.as_tuple()
+        if not isinstance(data, dict) or data.get("kind") != "fake-certificate":
+            return Recheck(Verdict.UNKNOWN, "no fake certificate in the evidence")
         if (data["k1"], data["k3"]) != (k1, k3) or data["L"] < disturbance.L:
-            return False, "the data is for other gains or a smaller L"
+            return Recheck(Verdict.UNKNOWN, "the data is for other gains or a smaller L")
         margin = k1 * k3 - 4 * disturbance.L
-        return margin > 0.5, f"margin k1 k3 - 4 L = {margin:.4g}"
+        return Recheck(Verdict.CERTIFIED if margin > 0.5 else Verdict.UNKNOWN, f"margin k1 k3 - 4 L = {margin:.4g}")
 
-    def explain(self, gains, disturbance, **_):
+    def explain(self, gains, disturbance, options):
         return "fake"
 
 
@@ -69,7 +77,7 @@ FAKE = "test_sweep:FakeFamily"
 #: Registers the three commands on the real app (as cli/app.py will) and the fake family.
 REGISTER = (
     f"import sys; sys.path.insert(0, {str(TESTS)!r});"
-    f"from gainsynth import certify as c; c.FAMILIES['fake'] = {FAKE!r};"
+    f"from gainsynth import pipeline as c; c.FAMILIES['fake'] = {FAKE!r};"
     "from gainsynth.cli.app import app, main;"
     "import gainsynth.cli.sweep as s, gainsynth.cli.report as r, gainsynth.cli.check as k;"
     "names = {x.name for x in app.registered_commands};"
@@ -238,8 +246,9 @@ def test_method_error_is_recorded_not_lost(tmp_path, monkeypatch):
 
 class ExplodingFamily:
     name = "boom"
+    Options = FakeOptions
 
-    def certify(self, gains, disturbance, **_):
+    def certify(self, gains, disturbance, options):
         raise RuntimeError("kaboom")
 
 
@@ -336,7 +345,7 @@ def test_sigkill_mid_sweep_then_resume_gives_each_point_once(tmp_path, cli):
     """Kill a running sweep (its whole process group) with SIGKILL, resume, compare with a clean run."""
     out = tmp_path / "o"
     grid = tmp_path / "grid.toml"
-    grid.write_text('k1 = "1:30:8"\nk3 = "0.1:5:log5"\nmethods = ["fake"]\n[options]\nfake_sleep = 0.04\n')
+    grid.write_text('k1 = "1:30:8"\nk3 = "0.1:5:log5"\nmethods = ["fake"]\n[options.fake]\nfake_sleep = 0.04\n')
     n = 40
     proc = subprocess.Popen([sys.executable, "-c", REGISTER, "sweep", "--grid", str(grid), "--out", str(out),
                              "--workers", "2", "--chunk-size", "1", "--no-report", "--no-progress"],

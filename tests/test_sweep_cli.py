@@ -3,24 +3,30 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 from test_sweep import FAKE, read_lines, register_commands
 
-from gainsynth import certify as cert_mod
+from gainsynth import pipeline as cert_mod
 from gainsynth.errors import BadInputError
-from gainsynth.families.base import MethodResult, Verdict
+from gainsynth.families.base import MethodResult, Recheck, Verdict
 from gainsynth.sweep import RESULTS_FILE, GridSpec, load_results, locked, row_verdicts, run_sweep
+
+
+@dataclass(frozen=True)
+class FlakyOptions:
+    pass
 
 
 class FlakyFamily:
     """Certifies (with re-checkable data) for k1 <= 10 and raises above: some points error."""
 
     name = "flaky"
-    data_verdicts = {"flaky": "certified"}
+    Options = FlakyOptions
 
-    def certify(self, gains, disturbance, **_):
+    def certify(self, gains, disturbance, options):
         if gains.k1 > 10:
             raise RuntimeError("flaky solver crashed")
         return MethodResult("flaky", Verdict.CERTIFIED, "ok", {})
@@ -28,8 +34,9 @@ class FlakyFamily:
     def certificate_data(self, result, gains, disturbance):
         return {"kind": "flaky", "k1": gains.k1} if result.verdict is Verdict.CERTIFIED else None
 
-    def verify_data(self, data, gains, disturbance, claimed=None):
-        return data["k1"] == gains.k1 and gains.k1 <= 10, "k1 re-checked"
+    def verify_data(self, data, gains, disturbance):
+        ok = data["k1"] == gains.k1 and gains.k1 <= 10
+        return Recheck(Verdict.CERTIFIED if ok else Verdict.UNKNOWN, "k1 re-checked")
 
 
 @pytest.fixture
@@ -150,7 +157,7 @@ def test_tampered_certificate_data_is_a_failure(tmp_path, cli):
 
     rewrite(out, tamper)
     v = row_verdicts({r["index"]: r for r in read_lines(out)}[idx])["fake"]
-    assert v.claimed == "certified" and v.verdict == "unknown" and v.contradicted and "re-check failed" in v.detail
+    assert v.claimed == "certified" and v.verdict == "unknown" and v.contradicted and "other gains" in v.detail
     assert cli("report", out)[0] == 1
 
 
@@ -195,9 +202,18 @@ def test_no_lock_file_left_and_lock_still_excludes(tmp_path, cli):
 
 def test_resume_with_default_option_spelled_out_is_accepted(tmp_path, cli):
     out = tmp_path / "o"
-    assert cli(*sweep_args(out, "--no-report"))[0] == 0
-    code, stdout, stderr = cli(*sweep_args(out, "--resume", "--minimise", "s", "--gamma", "1", "--no-report"))
+    args = ("--method", "fake", "--method", "prop1", "--no-report")
+    assert cli(*sweep_args(out, *args))[0] == 0
+    code, stdout, stderr = cli(*sweep_args(out, "--resume", "--gamma", "1", "--beta", "1.0", *args))
     assert code == 0, stderr
     assert "0 computed now, 12 resumed" in stdout
-    code, _, stderr = cli(*sweep_args(out, "--resume", "--minimise", "Z", "--no-report"))
-    assert code == 2 and "options differ" in stderr and "minimise" in stderr
+    code, _, stderr = cli(*sweep_args(out, "--resume", "--gamma", "2", *args))
+    assert code == 2 and "options differ" in stderr and "gamma" in stderr
+
+
+def test_unknown_option_refused_before_anything_runs(tmp_path, cli):
+    grid = tmp_path / "g.toml"
+    grid.write_text('k1 = "1:30:4"\nmethods = ["fake"]\n[options.fake]\nfake_slep = 1\n')
+    code, _, stderr = cli("sweep", "--grid", grid, "--out", tmp_path / "o", "--executor", "inline")
+    assert code == 2 and "fake_slep" in stderr and stderr.count("\n") == 1
+    assert not (tmp_path / "o").exists()

@@ -12,11 +12,11 @@ from pathlib import Path
 import pytest
 from test_sweep import FAKE, REGISTER, read_lines, register_commands, stable
 
-from gainsynth import certify as cert_mod
+from gainsynth import pipeline as cert_mod
 from gainsynth.sweep import RESULTS_FILE
 
 N_POINTS = 30
-GRID = 'k1 = "1:30:6"\nk3 = "0.1:5:log5"\nmethods = ["fake"]\n[options]\nfake_sleep = 0.1\n'
+GRID = 'k1 = "1:30:6"\nk3 = "0.1:5:log5"\nmethods = ["fake"]\n[options.fake]\nfake_sleep = 0.1\n'
 
 
 @pytest.fixture

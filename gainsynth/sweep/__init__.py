@@ -27,7 +27,6 @@ from gainsynth.sweep.grid import (
     DEFAULTS,
     DIMENSIONS,
     GAIN_NAMES,
-    OPTION_DEFAULTS,
     SPEC_FILE,
     STRICTLY_POSITIVE,
     Axis,
@@ -52,7 +51,7 @@ from gainsynth.sweep.store import (
 )
 
 __all__ = [
-    "DEFAULTS", "DIMENSIONS", "GAIN_NAMES", "GRID_FILE_KEYS", "OPTION_DEFAULTS", "RESULTS_FILE", "SPEC_FILE",
+    "DEFAULTS", "DIMENSIONS", "GAIN_NAMES", "GRID_FILE_KEYS", "RESULTS_FILE", "SPEC_FILE",
     "SPEC_FORMAT", "STRICTLY_POSITIVE", "Axis", "GridSpec", "LoadedResults", "Point", "Progress", "ResultsWriter",
     "RowVerdict", "SweepSummary", "VerdictCounts", "auto_chunk_size", "certify_point", "check_value",
     "count_verdicts", "key_numbers", "load_grid_file", "load_results", "locked", "normalise_options", "parse_axis",

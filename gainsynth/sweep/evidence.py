@@ -20,7 +20,7 @@ A row whose stored verdict differs from the re-derived one is *contradicted*
 and shown as a failure.
 
 This module is also the one place the sweep and ``gainsynth check`` call
-:func:`gainsynth.certify.certify` (:func:`certify_point`).
+:func:`gainsynth.pipeline.run_methods` (:func:`certify_point`).
 """
 from __future__ import annotations
 
@@ -32,22 +32,13 @@ import warnings
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["DATA_VERDICTS", "MAX_STR", "RowVerdict", "certify_point", "key_numbers", "rederive",
+__all__ = ["MAX_STR", "RowVerdict", "certify_point", "key_numbers", "rederive",
            "row_passed", "row_verdicts"]
 
 #: Evidence sub-dictionaries whose scalar entries are flattened into a record.
 _FLATTEN = ("bounds", "verification")
 #: Longest string evidence value copied into a record.
 MAX_STR = 200
-#: Verdict proved by each kind of certificate data of the built-in families.  A plug-in
-#: family declares its own kinds in a ``data_verdicts`` class attribute.
-DATA_VERDICTS = {
-    "ellipsoid": "certified",
-    "finite-time-lmi": "certified",
-    "finite-time-necessary-condition": "infeasible",
-    "prop1-infeasibility": "infeasible",
-}
-
 _SKIP = object()
 _CERTIFY_LOCK = threading.Lock()
 #: Re-derivations done in this process: sha256 of (method, data, gains, disturbance) -> result.
@@ -68,11 +59,13 @@ def certify_point(gains: Any, disturbance: Any, methods: tuple[str, ...], requir
     require : str
         The method that decides ``passed``.
     options : dict
-        Method options (flat: every family takes what it knows).
+        Method options as in a grid file's ``[options]`` table: flat names routed to the
+        methods owning them (:func:`gainsynth.pipeline.flat_options`, ``gamma``, ``beta``,
+        ``solver``, ``x0``) and/or per-method tables (``{"prop1": {"gamma": 2.0}}``).
 
     Returns
     -------
-    report : gainsynth.certify.CertifyReport
+    report : gainsynth.pipeline.CertifyReport
     data : dict
         Method name -> its re-checkable certificate data (None when the family
         provides none for that verdict), as in a certificate file.
@@ -84,11 +77,12 @@ def certify_point(gains: Any, disturbance: Any, methods: tuple[str, ...], requir
     (``UserWarning``) is silenced: an inaccurate solve is already a verdict.
     """
     from gainsynth.certfile import certificate_payload
-    from gainsynth.certify import certify
+    from gainsynth.pipeline import flat_options, run_methods
 
     with _CERTIFY_LOCK, warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        report = certify(gains, disturbance, methods=methods, require=require, options=options)
+        report = run_methods(gains, disturbance, methods=methods, require=require,
+                             options=flat_options(options, methods, strict=False))
         payload = certificate_payload(report)
     return report, {m: payload["methods"][m]["data"] for m in report.results}
 
@@ -178,10 +172,9 @@ class RowVerdict:
 def rederive(method: str, data: dict, gains: Any, disturbance: Any) -> tuple[str, str]:
     """The verdict that certificate ``data`` proves for ``gains`` and ``disturbance``, and why.
 
-    The hook to point at :func:`gainsynth.certfile.rederive` once it exists.
-    Today it runs the family's exact ``verify_data`` and reads the verdict off
-    the data's ``kind`` (:data:`DATA_VERDICTS`, or the family's own
-    ``data_verdicts``).
+    Delegates to :func:`gainsynth.certfile.rederive` (the family's exact ``verify_data``, no
+    solver): ``certified`` only if the certificate re-checks, ``infeasible`` only if the proof
+    re-checks, otherwise ``unknown``.
 
     Parameters
     ----------
@@ -195,28 +188,15 @@ def rederive(method: str, data: dict, gains: Any, disturbance: Any) -> tuple[str
     Returns
     -------
     verdict : str
-        ``certified`` / ``infeasible`` when the data re-checks, else ``unknown``.
     detail : str
     """
-    from gainsynth.certify import family
+    from gainsynth.certfile import rederive as certfile_rederive
 
     try:
-        fam = family(method)
-    except Exception as exc:  # noqa: BLE001 - an unknown family proves nothing
-        return "unknown", f"cannot re-check: {exc}"
-    kinds = {**DATA_VERDICTS, **getattr(fam, "data_verdicts", {})}
-    kind = data.get("kind") if isinstance(data, dict) else None
-    proved = kinds.get(kind) if isinstance(kind, str) else None
-    check = getattr(fam, "verify_data", None)
-    if check is None:
-        return "unknown", f"{method} provides no re-check (verify_data)"
-    if proved is None:
-        return "unknown", f"certificate data of kind {kind!r} does not name a verdict"
-    try:
-        ok, detail = check(data, gains, disturbance, claimed=proved)
-    except Exception as exc:  # noqa: BLE001 - malformed data proves nothing
+        check = certfile_rederive(method, data, gains, disturbance)
+    except Exception as exc:  # noqa: BLE001 - malformed data or an unknown family proves nothing
         return "unknown", f"re-check raised {type(exc).__name__}: {exc}"
-    return (proved, str(detail)) if ok else ("unknown", f"re-check failed: {detail}")
+    return check.verdict.value, str(check.detail)
 
 
 def _rederive_once(method: str, data: dict, gains: Any, disturbance: Any) -> tuple[str, str]:
@@ -233,7 +213,7 @@ def _rederive_once(method: str, data: dict, gains: Any, disturbance: Any) -> tup
 
 
 def _family_names(row: dict) -> dict[str, str]:
-    from gainsynth.certify import FAMILIES, json_key
+    from gainsynth.pipeline import FAMILIES, json_key
     names = {json_key(n): n for n in FAMILIES}
     return {k: names.get(k, k.replace("_", "-")) for k in row.get("methods", {})}
 
@@ -293,7 +273,7 @@ def row_passed(row: dict, require: str, verdicts: dict[str, RowVerdict] | None =
     verdicts : dict, optional
         :func:`row_verdicts` of the row, when already computed.
     """
-    from gainsynth.certify import json_key
+    from gainsynth.pipeline import json_key
 
     v = (verdicts if verdicts is not None else row_verdicts(row)).get(json_key(require))
     return v is not None and not v.contradicted and v.verdict == "certified"

@@ -20,7 +20,7 @@ from typing import Any
 from gainsynth.errors import BadInputError
 from gainsynth.gains import PAPER_GAINS, PAPER_L, PAPER_L_DOT, nonnegative, positive
 
-__all__ = ["DEFAULTS", "DIMENSIONS", "GAIN_NAMES", "OPTION_DEFAULTS", "SPEC_FILE",
+__all__ = ["DEFAULTS", "DIMENSIONS", "GAIN_NAMES", "SPEC_FILE",
            "STRICTLY_POSITIVE", "Axis", "GridSpec", "Point", "check_value",
            "normalise_options", "parse_axis", "point_key"]
 
@@ -31,8 +31,6 @@ GAIN_NAMES = DIMENSIONS[:4]
 DEFAULTS = dict(zip(GAIN_NAMES, PAPER_GAINS, strict=True)) | {"L": PAPER_L, "L_dot": PAPER_L_DOT}
 #: Quantities that must be > 0 (the others must be >= 0).
 STRICTLY_POSITIVE = ("k1", "k3", "L", "L_dot")
-#: Method options whose default value is the same as not giving them (``certify``'s defaults).
-OPTION_DEFAULTS: dict[str, Any] = {"gamma": 1.0, "beta": 1.0, "minimise": "S"}
 #: Name of the grid spec file in a sweep directory.
 SPEC_FILE = "sweep.json"
 
@@ -244,7 +242,8 @@ class GridSpec:
         require : str, optional
             The method whose verdict marks a point as passed.
         options : dict, optional
-            Method options; normalised by :func:`normalise_options`.
+            Method options; normalised by :func:`normalise_options`.  Unknown
+            options are refused here, before anything runs.
 
         Returns
         -------
@@ -255,7 +254,7 @@ class GridSpec:
         BadInputError
             Unknown quantity or method, or a malformed range.
         """
-        from gainsynth.certify import resolve_methods, resolve_require
+        from gainsynth.pipeline import flat_options, method_options, resolve_methods, resolve_require
 
         for name in ranges:
             if name not in DIMENSIONS:
@@ -269,7 +268,9 @@ class GridSpec:
                 axes.append(parse_axis(name, spec))
         names = resolve_methods(methods)
         require = resolve_require(names, require)
-        return cls(tuple(axes), names, require, normalise_options(options or {}))
+        opts = normalise_options(options or {})
+        method_options(names, flat_options(opts, names, strict=False))     # unknown options: refused now
+        return cls(tuple(axes), names, require, opts)
 
     # -- geometry
     @property
@@ -367,20 +368,48 @@ def point_key(values: dict, swept: Sequence[str]) -> str:
     return ";".join(f"{n}={values[n]!r}" for n in swept) or "fixed"
 
 
+def _option_default(key: str, methods: Sequence[str]) -> Any:
+    """Default of option ``key`` in the ``Options`` of ``methods`` (``_NO_DEFAULT`` if none, or if they differ)."""
+    from gainsynth.pipeline import family
+
+    defaults = []
+    for m in methods:
+        try:
+            opts = family(m).Options()
+        except Exception:  # noqa: BLE001 - an unknown or broken family has no defaults to drop
+            return _NO_DEFAULT
+        defaults.append(getattr(opts, key, _NO_DEFAULT))
+    return defaults[0] if defaults and all(d == defaults[0] for d in defaults) else _NO_DEFAULT
+
+
+_NO_DEFAULT = object()
+
+
+def _plain_value(k: str, v: Any) -> Any:
+    if isinstance(v, (list, tuple)):
+        return list(v)
+    if isinstance(v, (bool, int, float, str)) or v is None:
+        return v
+    raise BadInputError(f"option {k!r} must be a number, string, list or table, got {v!r}")
+
+
 def normalise_options(options: dict) -> dict:
-    """JSON-stable, canonical copy of a method-options dict.
+    """JSON-stable, canonical copy of a grid's method options.
 
     Two option sets that make the methods compute the same thing normalise to
-    the same dict: options equal to their default (:data:`OPTION_DEFAULTS`,
-    e.g. ``minimise = "S"``) are dropped, ``minimise`` is upper-cased and
-    numeric defaults compare as floats (``gamma = 1`` is ``gamma = 1.0``).
-    The grid fingerprint is computed from the normalised options, so a
-    ``--resume --minimise S`` matches a run made with the default.
+    the same dict: an option equal to its method's default (the family's
+    ``Options`` dataclass, e.g. prop1's ``gamma = 1.0``) is dropped, a number
+    whose default is a float becomes a float (``gamma = 1`` is ``gamma = 1.0``),
+    and per-method tables (``{"prop1": {"gamma": 2.0}}``) are normalised the
+    same way (an empty one is dropped).  The grid fingerprint is computed from
+    the normalised options, so ``--resume --gamma 1`` matches a run made with
+    the default.
 
     Parameters
     ----------
     options : dict
-        Numbers, strings, bools or lists by option name.
+        Flat option names (routed by :func:`gainsynth.pipeline.flat_options`)
+        and/or tables keyed by method name.
 
     Returns
     -------
@@ -390,21 +419,31 @@ def normalise_options(options: dict) -> dict:
     Raises
     ------
     BadInputError
-        An option value that is not a number, string, bool or list.
+        A value that is not a number, string, bool, list or table.
     """
+    from gainsynth.pipeline import FAMILIES, FLAT_OPTIONS
+
+    def one(key: str, value: Any, owners: Sequence[str]) -> Any:
+        v = _plain_value(key, value)
+        default = _option_default(key, owners) if owners else _NO_DEFAULT
+        if isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        if isinstance(default, tuple):
+            default = list(default)
+        return _NO_DEFAULT if default is not _NO_DEFAULT and v == default else v
+
     out: dict[str, Any] = {}
     for k, v in sorted(options.items()):
         key = str(k)
-        if isinstance(v, (list, tuple)):
-            v = list(v)
-        elif not (isinstance(v, (bool, int, float, str)) or v is None):
-            raise BadInputError(f"option {k!r} must be a number, string or list, got {v!r}")
-        if key == "minimise" and isinstance(v, str):
-            v = v.strip().upper()
-        default = OPTION_DEFAULTS.get(key)
-        if isinstance(default, float) and isinstance(v, (int, float)) and not isinstance(v, bool):
-            v = float(v)
-        if key in OPTION_DEFAULTS and v == default:
+        method = key.strip().lower().replace("_", "-")
+        if isinstance(v, dict):
+            owners = (method,) if method in FAMILIES else ()
+            table = {str(kk): one(str(kk), vv, owners) for kk, vv in sorted(v.items())}
+            table = {kk: vv for kk, vv in table.items() if vv is not _NO_DEFAULT}
+            if table:
+                out[key] = table
             continue
-        out[key] = v
+        value = one(key, v, FLAT_OPTIONS.get(key, ()))
+        if value is not _NO_DEFAULT:
+            out[key] = value
     return out

@@ -63,9 +63,9 @@ def run_chunk(points: list[tuple[int, str, dict]], methods: Sequence[str], requi
     ----------
     points : list of (index, key, values)
     methods, require, options
-        As in :func:`gainsynth.certify.certify`.
+        As in :func:`gainsynth.pipeline.run_methods`.
     families : dict, optional
-        The parent's :data:`gainsynth.certify.FAMILIES` registry, merged into
+        The parent's :data:`gainsynth.pipeline.FAMILIES` registry, merged into
         the worker's so plug-in families registered in the parent are found.
     fingerprint : str
         Grid fingerprint stamped on every record.
@@ -74,7 +74,7 @@ def run_chunk(points: list[tuple[int, str, dict]], methods: Sequence[str], requi
     -------
     list of dict
     """
-    from gainsynth import certify as cert_mod
+    from gainsynth import pipeline as cert_mod
     from gainsynth.gains import Disturbance, Gains
 
     if families:
@@ -298,7 +298,7 @@ def run_sweep(spec: GridSpec, out: Path, *, resume: bool = False, executor: str 
         Unwritable ``out``, existing results without ``resume``, a different
         grid on resume, a corrupt results file.
     """
-    from gainsynth import certify as cert_mod
+    from gainsynth import pipeline as cert_mod
     from gainsynth.executors import check_executor_args, default_workers, open_executor, stop_workers
 
     if not isinstance(executor, Executor):
