@@ -25,10 +25,14 @@ def check(
                                    "have, for every gain set (overrides the file's top-level min_margin)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (every gain set's outcome)."),
 ) -> None:
-    """Re-certify every gain set and re-check its certificate data.
+    """Re-certify every gain set and re-derive its verdicts from the certificate data.
 
-    Exit codes: 0 every gain set holds; 1 some gain set fails (named, with why); 2 bad input
-    (malformed check file, bad option, unwritable --junit); 3 internal error.
+    \b
+    Exit codes:
+      0  every gain set holds
+      1  some gain set fails (named, with why)
+      2  bad input (malformed check file, bad option, unwritable --junit)
+      3  internal error
     """
     from gainsynth._io import check_writable
     from gainsynth.check import junit_xml, load_check_file, run_checks

@@ -22,9 +22,14 @@ def report(
 ) -> None:
     """Write OUT/report.html (self-contained), OUT/report.md (+ PNGs) and OUT/results.csv.
 
-    Every verdict is re-derived from the certificate data stored in its row.  Exit codes: 0 report
-    written and every stored verdict supported by its evidence; 1 report written but some stored
-    verdict is contradicted by its evidence; 2 bad input; 3 internal error.
+    Every verdict shown is re-derived from the certificate data stored in its row.
+
+    \b
+    Exit codes:
+      0  report written, every stored verdict supported by its evidence
+      1  report written, but a stored verdict is contradicted by its evidence
+      2  bad input (not a sweep directory, corrupt results.jsonl, --slice, --top)
+      3  internal error
     """
     from gainsynth.errors import GainsynthError
     from gainsynth.report import build_report

@@ -52,9 +52,13 @@ def sweep(
 ) -> None:
     """Certify a grid of gains; results stream to OUT/results.jsonl (resumable), then a report.
 
-    Exit codes: 0 every point recorded with a verdict its evidence supports; 1 some point errored
-    or a stored verdict is contradicted by its evidence; 2 bad input; 3 internal error (a worker
-    or the executor failed, or every point errored); 130/143 stopped by SIGINT/SIGTERM (resumable).
+    \b
+    Exit codes:
+      0    every point recorded, each verdict re-derived from its stored evidence
+      1    some point errored, or a stored verdict is contradicted by its evidence
+      2    bad input (range, grid file, option, OUT, a different grid on --resume)
+      3    internal error (a worker or the executor failed, or every point errored)
+      130  stopped by SIGINT, 143 by SIGTERM (rows so far kept; --resume continues)
     """
     from gainsynth.errors import BadInputError
     from gainsynth.sweep import GridSpec, load_grid_file, run_sweep

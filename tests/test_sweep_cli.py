@@ -217,3 +217,14 @@ def test_unknown_option_refused_before_anything_runs(tmp_path, cli):
     code, _, stderr = cli("sweep", "--grid", grid, "--out", tmp_path / "o", "--executor", "inline")
     assert code == 2 and "fake_slep" in stderr and stderr.count("\n") == 1
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("command, codes", [("sweep", ("0 ", "1 ", "2 ", "3 ", "130", "143")),
+                                            ("report", ("0 ", "1 ", "2 ", "3 ")),
+                                            ("check", ("0 ", "1 ", "2 ", "3 "))])
+def test_help_lists_exit_codes(cli, command, codes):
+    code, stdout, _ = cli(command, "--help")
+    assert code == 0
+    block = stdout.split("Exit codes:")[1].split("Options:")[0].split("Arguments:")[0]
+    for c in codes:
+        assert c in block
