@@ -4,6 +4,8 @@ The package is split by job:
 
 :mod:`gainsynth.sweep.grid`
     axes, points, the grid spec and its fingerprint;
+:mod:`gainsynth.sweep.options`
+    method options, normalised (defaults dropped) for the fingerprint;
 :mod:`gainsynth.sweep.gridfile`
     grid files (TOML);
 :mod:`gainsynth.sweep.store`
@@ -33,11 +35,11 @@ from gainsynth.sweep.grid import (
     GridSpec,
     Point,
     check_value,
-    normalise_options,
     parse_axis,
     point_key,
 )
 from gainsynth.sweep.gridfile import GRID_FILE_KEYS, load_grid_file
+from gainsynth.sweep.options import normalise_options
 from gainsynth.sweep.progress import Progress
 from gainsynth.sweep.run import SweepSummary, VerdictCounts, auto_chunk_size, count_verdicts, run_chunk, run_sweep
 from gainsynth.sweep.store import (
