@@ -56,13 +56,13 @@ def check(
         _fail(f"internal error while checking: {type(exc).__name__}: {exc}", 3)
     failed = [r for r in results if not r.passed]
     if junit is not None:
-        from gainsynth.sweep.store import publish
+        from gainsynth._io import atomic_write
         tree = junit_xml(results, suite=f"gainsynth check {file.name}")
         try:
             import io
             buf = io.BytesIO()
             tree.write(buf, encoding="utf-8", xml_declaration=True)
-            publish(junit, buf.getvalue())
+            atomic_write(junit, buf.getvalue())
         except OSError as exc:
             _fail(f"cannot write --junit {junit}: {exc.strerror or exc}")
     code = 1 if failed else 0

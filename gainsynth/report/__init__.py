@@ -59,7 +59,7 @@ from gainsynth.report.figures import (
 from gainsynth.report.tables import _fmt, best_gain_sets, verdict_summary, write_csv
 from gainsynth.sweep import GridSpec
 from gainsynth.sweep.evidence import row_passed
-from gainsynth.sweep.store import publish
+from gainsynth._io import atomic_write
 
 __all__ = ["BOUND_FIELDS", "LABELS", "VERDICT_STYLE", "Grid", "ReportFiles", "annotate_cells", "best_gain_sets",
            "bound_methods", "bounds_figure", "build_report", "checked", "contradictions", "fixed_text",
@@ -135,7 +135,7 @@ def _build(out: Path, spec: GridSpec, records: list[dict], sl: dict[str, float],
             figures.append((stem, stem.replace("_", " "), _png(fig)))
     fig_paths = []
     for stem, _, png in figures:
-        fig_paths.append(publish(out / f"{stem}.png", png, fsync=False))
+        fig_paths.append(atomic_write(out / f"{stem}.png", png, fsync=False))
 
     csv_path = out / "results.csv"
     write_csv(csv_path, spec, records)
@@ -150,8 +150,8 @@ def _build(out: Path, spec: GridSpec, records: list[dict], sl: dict[str, float],
         projection = ""
     sections = _sections(spec, records, summary, best_method, best, projection)
     md_path, html_path = out / "report.md", out / "report.html"
-    publish(md_path, _markdown(sections, figures))
-    publish(html_path, _html(sections, figures))
+    atomic_write(md_path, _markdown(sections, figures))
+    atomic_write(html_path, _html(sections, figures))
     return ReportFiles(html_path, md_path, csv_path, fig_paths, len(records), spec.n_points, projection,
                        [(r["key"], v.method, v.claimed, v.verdict, v.detail) for r, v in contradictions(records)],
                        sum(row_passed(r, spec.require, checked(r)) for r in records))

@@ -11,7 +11,7 @@ from typing import Any
 from gainsynth.report.data import _method_key, _number, _verdict, bound_methods, checked
 from gainsynth.sweep import DIMENSIONS, GAIN_NAMES, GridSpec
 from gainsynth.sweep.evidence import row_passed
-from gainsynth.sweep.store import publish
+from gainsynth._io import atomic_write
 
 __all__ = ["best_gain_sets", "verdict_summary", "write_csv"]
 
@@ -104,7 +104,7 @@ def write_csv(path: Path, spec: GridSpec, records: Sequence[dict]) -> None:
             entry["evidence"] = "" if v is None else v.detail
             row += ["" if entry.get(f) is None else entry.get(f) for f in fields_by_method[m]]
         w.writerow(row)
-    publish(path, buf.getvalue())
+    atomic_write(path, buf.getvalue())
 
 
 def _fmt(v: Any) -> str:

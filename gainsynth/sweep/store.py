@@ -29,7 +29,7 @@ from gainsynth.errors import BadInputError
 from gainsynth.sweep.grid import SPEC_FILE, GridSpec
 
 __all__ = ["LEGACY_LOCK_FILE", "RESULTS_FILE", "SPEC_FILE", "SPEC_FORMAT", "LoadedResults", "ResultsWriter",
-           "load_results", "locked", "prepare_out", "publish", "stored_fingerprint", "truncate", "write_json"]
+           "load_results", "locked", "prepare_out", "stored_fingerprint", "truncate", "write_json"]
 
 RESULTS_FILE = "results.jsonl"
 SPEC_FORMAT = "gainsynth-sweep/1"
@@ -163,23 +163,9 @@ def truncate(path: Path, offset: int) -> None:
         os.fsync(fh.fileno())
 
 
-def publish(path: Path, data: str | bytes, *, fsync: bool = True) -> Path:
-    """Write ``data`` to ``path`` atomically, readable like any file the user creates.
-
-    :func:`gainsynth._io.atomic_write` renames a private temporary file
-    (mode 0600) into place; sweep and report files are meant to be shared
-    (CI artefacts, a web server), so they get ``0666 & ~umask``.
-    """
-    p = atomic_write(path, data, fsync=fsync)
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(p, 0o666 & ~mask)
-    return p
-
-
 def write_json(path: Path, obj: dict) -> None:
-    """Write ``obj`` as indented JSON to ``path`` atomically (:func:`publish`)."""
-    publish(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+    """Write ``obj`` as indented JSON to ``path`` atomically (:func:`gainsynth._io.atomic_write`)."""
+    atomic_write(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
 
 
 def stored_fingerprint(spec_path: Path) -> str | None:
