@@ -59,7 +59,8 @@ def main(argv: list[str]) -> None:
 
     cmd = "python " + " ".join(argv)
     print(f"# command: {cmd}")
-    print(f"# cpus: {os.cpu_count()}, numba threads: {sl.numba.get_num_threads() if sl.HAVE_NUMBA else 0}, "
+    import numba
+    print(f"# cpus: {os.cpu_count()}, numba threads: {numba.get_num_threads()}, "
           f"runs: {n_runs}, dt: {dt:g}, t_final: {t_final:g}")
     print(f"{'implementation':45s} {'state-steps':>12s} {'wall [s]':>9s} {'state-steps/s':>14s}")
     rates = []

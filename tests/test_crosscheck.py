@@ -7,12 +7,17 @@ import time
 import numpy as np
 import pytest
 
+from gainsynth.closed_loop import rhs
 from gainsynth.errors import BadInputError, CrossCheckViolation
 from gainsynth.gains import PAPER_GAINS, PAPER_L, Gains
 from gainsynth.simulation import sliding as sl
-from gainsynth.simulation.crosscheck import (CertifiedBounds, cross_check, pointwise_check,
-                                             raise_on_violation, worst_case_vdot)
-from gainsynth.closed_loop import rhs
+from gainsynth.simulation.crosscheck import (
+    CertifiedBounds,
+    cross_check,
+    pointwise_check,
+    raise_on_violation,
+    worst_case_vdot,
+)
 
 PAPER = Gains(*PAPER_GAINS)
 L = PAPER_L
@@ -36,7 +41,6 @@ def test_worst_case_vdot_matches_finite_differences():
     rng = np.random.default_rng(0)
     S, Z = rng.normal(size=(6, 3)), rng.normal(size=(6, 3))
     vdot, scale = worst_case_vdot(PAPER, P_TEST, L, S, Z)
-    r = np.linalg.norm(S, axis=1, keepdims=True)
     # the maximiser xi = L grad_S V/||grad_S V|| is the grad-V adversary
     from gainsynth.simulation.disturbances import against_lyapunov
     xi = against_lyapunov(L, P_TEST)(0.0, S, Z)

@@ -1,8 +1,6 @@
 """Tests of the batched simulator of (44) and of the disturbance library."""
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
@@ -10,6 +8,7 @@ from gainsynth.errors import BadInputError
 from gainsynth.gains import PAPER_GAINS, PAPER_L, PAPER_L_DOT, Gains
 from gainsynth.simulation import disturbances as dist
 from gainsynth.simulation import sliding as sl
+from gainsynth.simulation.adversary import search_adversary
 
 PAPER = Gains(*PAPER_GAINS)
 L = PAPER_L
@@ -225,7 +224,7 @@ def test_bad_simulation_inputs():
 
 
 def test_adversary_search_beats_its_initial_guess():
-    res = dist.search_adversary(PAPER, L, objective="S_norm", family="square", budget=120, seed=1,
+    res = search_adversary(PAPER, L, objective="S_norm", family="square", budget=120, seed=1,
                                 t_final=8.0, t_steady=4.0)
     assert res.n_runs <= 120 + 7 * 6
     # a square wave of norm L drives ||Z + xi|| towards 2L: ||S|| of order (2L/k1)^2 is reachable

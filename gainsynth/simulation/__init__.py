@@ -4,8 +4,7 @@
 * :mod:`gainsynth.simulation.disturbances` — disturbance library, registry, adversary search.
 * :mod:`gainsynth.simulation.crosscheck` — :func:`cross_check` of a :class:`CertifiedBounds`.
 """
-from gainsynth.simulation.crosscheck import (CertifiedBounds, CrossCheckResult, cross_check,
-                                             raise_on_violation)
+from gainsynth.simulation.crosscheck import CertifiedBounds, CrossCheckResult, cross_check, raise_on_violation
 from gainsynth.simulation.sliding import SimulationResult, simulate
 
 __all__ = ["CertifiedBounds", "CrossCheckResult", "cross_check", "raise_on_violation",

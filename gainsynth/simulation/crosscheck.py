@@ -36,10 +36,12 @@ from typing import Any
 
 import numpy as np
 
+from gainsynth.closed_loop import rhs
 from gainsynth.errors import BadInputError, CrossCheckViolation
 from gainsynth.gains import Gains, nonnegative, positive
-from gainsynth.closed_loop import rhs
 from gainsynth.simulation import disturbances as dist
+from gainsynth.simulation.adversary import search_adversary
+from gainsynth.simulation.kinds import SQUARE, SQUARE_DUTY, SQUARE_PERIOD
 from gainsynth.simulation.sliding import DEFAULT_DT, lyapunov_V, scale_to_level, simulate, validate_P
 
 
@@ -386,7 +388,8 @@ def _horizon(gains: Gains, bounds: CertifiedBounds, S0: np.ndarray, Z0: np.ndarr
     zmax = float(np.max(np.linalg.norm(Z0, axis=-1))) if len(Z0) else 0.0
     smax = float(np.max(np.linalg.norm(S0, axis=-1))) if len(S0) else 0.0
     t_tr = 1.5 * (zmax + 2 * bounds.L) / k3 + 2 * math.sqrt(smax) / k1
-    periods = [float(d.params[1]) for d in disturbances if d.kind == dist.SQUARE and d.params[9] < 1]
+    periods = [float(d.params[SQUARE_PERIOD]) for d in disturbances
+               if d.kind == SQUARE and d.params[SQUARE_DUTY] < 1]
     window = max([4.0] + [min(2 * p, 20.0) for p in periods])
     window = min(window, 12.0) if quick else window
     t_tr = min(t_tr, 12.0 if quick else 120.0)
@@ -424,7 +427,7 @@ def cross_check(gains: Gains, bounds: CertifiedBounds, *, quick: bool = True, se
     quick : bool
         ``True``: ~15 disturbances x ~12-28 initial states, no search (well under a second for
         the paper's gains).  ``False``: ~100 disturbances, more states, and derivative-free
-        adversary searches (:func:`gainsynth.simulation.disturbances.search_adversary`).
+        adversary searches (:func:`gainsynth.simulation.adversary.search_adversary`).
     seed : int
         Seed of every random choice (states, random disturbances, searches).
     dt : float, optional
@@ -471,9 +474,9 @@ def cross_check(gains: Gains, bounds: CertifiedBounds, *, quick: bool = True, se
         objectives = ["S_norm", "Z_norm"] + (["V"] if bounds.P is not None else [])
         for obj in objectives:
             for family in ("square", "mixed"):
-                found = dist.search_adversary(gains, bounds.L, objective=obj, family=family,
-                                              L_dot=bounds.L_dot, P=bounds.P, budget=budget,
-                                              seed=seed, dt=max(dt, 1e-3), backend=backend)
+                found = search_adversary(gains, bounds.L, objective=obj, family=family,
+                                         L_dot=bounds.L_dot, P=bounds.P, budget=budget,
+                                         seed=seed, dt=max(dt, 1e-3), backend=backend)
                 adversaries.append(found.to_json())
                 disturbances.append(found.best)
     res = simulate(gains, disturbances, S0, Z0, t_final=t_final, dt=dt, t_steady=t_steady,

@@ -1,9 +1,10 @@
 """Disturbance library for the closed loop (44): xi(t, S, Z) with ||xi|| <= L.
 
 Every disturbance is a :class:`DisturbanceSpec`: an integer *kind* plus a fixed-length
-parameter vector, so that the same object is evaluated by the NumPy reference
-implementation (:meth:`DisturbanceSpec.__call__`, :func:`evaluate`) and, without any
-Python call-back, inside the compiled batch integrator of :mod:`gainsynth.simulation.sliding`.
+parameter vector.  Each kind's formula is written once, in :mod:`gainsynth.simulation.kinds`
+(with the named offsets of the parameter layout); this module evaluates it with NumPy
+(:meth:`DisturbanceSpec.__call__`, :func:`evaluate`) and the compiled integrator of
+:mod:`gainsynth.simulation.sliding` compiles the same functions, without any Python call-back.
 
 Kinds (parameter layout in brackets, ``p[0]`` is always the norm bound ``L``):
 
@@ -32,7 +33,7 @@ Kinds (parameter layout in brackets, ``p[0]`` is always the norm bound ``L``):
     the disturbance that pushes hardest against the Lyapunov function.
 ``MIXED`` [c_s, c_z, c_d, d(3)]
     xi = L w/||w||, w = c_s S/||S|| + c_z Z/||Z|| + c_d d: a parametrised switching
-    state-feedback law, tuned by :func:`search_adversary`.
+    state-feedback law, tuned by :func:`gainsynth.simulation.adversary.search_adversary`.
 ``RATE_LIMITED`` [L_dot, inner kind, (inner parameters at p[12:24])]
     xi follows the *inner* disturbance's value with speed at most ``L_dot``
     (xi_{n+1} = xi_n + clip(target - xi_n, h L_dot)); the step stays inside the ball because
@@ -47,29 +48,57 @@ by construction; the tests check this numerically for every registered name.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Iterable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gainsynth.errors import BadInputError
 from gainsynth.gains import positive
-
-# --------------------------------------------------------------------------------------
-# kinds and parameter layout
-# --------------------------------------------------------------------------------------
-ZERO, SINE, SQUARE, ROTATE, RANDOM, AGAINST_Z, ALONG_S, GRAD_V, MIXED, RATE_LIMITED = range(10)
-#: Length of every parameter vector.
-NPARAM = 24
-#: Offset of the inner disturbance's parameters in a RATE_LIMITED spec.
-INNER = 12
-KIND_NAMES = {
-    ZERO: "zero", SINE: "sine", SQUARE: "square", ROTATE: "rotate", RANDOM: "random",
-    AGAINST_Z: "against-Z", ALONG_S: "along-S", GRAD_V: "grad-V", MIXED: "mixed",
-    RATE_LIMITED: "rate-limited",
-}
-#: Kinds whose value depends on the state (S, Z) rather than only on t.
-FEEDBACK_KINDS = frozenset({AGAINST_Z, ALONG_S, GRAD_V, MIXED})
+from gainsynth.simulation.kinds import (
+    AGAINST_Z,
+    ALONG_S,
+    FALLBACK,
+    FEEDBACK_KINDS,
+    GRAD_V,
+    GRAD_V_FALLBACK,
+    GRAD_V_P,
+    INNER,
+    KIND_NAMES,
+    L_BOUND,
+    MIXED,
+    MIXED_CD,
+    MIXED_CS,
+    MIXED_CZ,
+    MIXED_DIR,
+    NPARAM,
+    RANDOM,
+    RANDOM_DWELL,
+    RANDOM_SEED,
+    RATE_INNER_KIND,
+    RATE_LIMIT,
+    RATE_LIMITED,
+    ROTATE,
+    ROTATE_E1,
+    ROTATE_E2,
+    ROTATE_OMEGA,
+    ROTATE_PHASE,
+    SINE,
+    SINE_AMPLITUDE,
+    SINE_OMEGA,
+    SINE_PHASE,
+    SQUARE,
+    SQUARE_DIR1,
+    SQUARE_DIR2,
+    SQUARE_DUTY,
+    SQUARE_PERIOD,
+    SQUARE_PHASE,
+    ZERO,
+    random_unit_vector,
+    xi_of_kind,
+)
+from gainsynth.simulation.lyapunov import grad_S_V_times_sqrt_r, p_to_vec
 
 _DIAG = np.ones(3) / math.sqrt(3.0)
 
@@ -110,7 +139,7 @@ class DisturbanceSpec:
     @property
     def feedback(self) -> bool:
         """True if xi depends on the state (S, Z)."""
-        k = int(self.params[2]) if self.kind == RATE_LIMITED else self.kind
+        k = int(self.params[RATE_INNER_KIND]) if self.kind == RATE_LIMITED else self.kind
         return k in FEEDBACK_KINDS
 
     def __call__(self, t, S, Z) -> np.ndarray:
@@ -126,7 +155,7 @@ class DisturbanceSpec:
         S = np.broadcast_to(S, shape)
         Z = np.broadcast_to(Z, shape)
         if self.kind == RATE_LIMITED:
-            return evaluate(int(self.params[2]), self.params[INNER:], t, S, Z)
+            return evaluate(int(self.params[RATE_INNER_KIND]), self.params[INNER:], t, S, Z)
         return evaluate(self.kind, self.params, t, S, Z)
 
     def to_json(self) -> dict:
@@ -135,57 +164,54 @@ class DisturbanceSpec:
 
 
 # --------------------------------------------------------------------------------------
-# NumPy reference evaluation (the compiled twin lives in sliding.py)
+# NumPy evaluation of the shared formulas of gainsynth.simulation.kinds
 # --------------------------------------------------------------------------------------
-def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    ok = n > 0
-    return np.where(ok, v / np.where(ok, n, 1.0), fallback)
-
-
-def _splitmix64(x: np.ndarray) -> np.ndarray:
-    """Counter-based hash (SplitMix64 finaliser) on uint64 arrays (wrap-around intended)."""
-    with np.errstate(over="ignore"):
-        x = (x + np.uint64(0x9E3779B97F4A7C15)).astype(np.uint64)
-        x = ((x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)).astype(np.uint64)
-        x = ((x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)).astype(np.uint64)
-        return x ^ (x >> np.uint64(31))
+def _components(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return v[..., 0], v[..., 1], v[..., 2]
 
 
 def random_direction(seed, segment) -> np.ndarray:
-    """Pseudo-random unit vector for (seed, segment), identical in NumPy and compiled code."""
-    seed = np.asarray(seed).astype(np.int64).astype(np.uint64)
-    seg = np.asarray(segment).astype(np.int64).astype(np.uint64)
+    """Pseudo-random unit vector for (seed, segment), identical in NumPy and compiled code.
+
+    Parameters
+    ----------
+    seed, segment : array_like of integer values
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+    """
     with np.errstate(over="ignore"):
-        key = (seed * np.uint64(0x100000001B3) + seg).astype(np.uint64)
-    h1 = _splitmix64(key)
-    h2 = _splitmix64(h1)
-    u1 = (h1 >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
-    u2 = (h2 >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
-    z = 2.0 * u1 - 1.0
-    rho = np.sqrt(np.maximum(0.0, 1.0 - z * z))
-    phi = 2.0 * math.pi * u2
-    return np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=-1)
+        return np.stack(np.broadcast_arrays(*random_unit_vector(np.asarray(seed, dtype=float),
+                                                                np.asarray(segment, dtype=float))), axis=-1)
 
 
 def grad_S_direction(P6: np.ndarray, S: np.ndarray, Z: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """Unit vector along grad_S V (V of the attractive ellipsoid), batched; ``fallback`` at S = 0.
 
-    With r = ||S||, u = S/r, a = u·Z::
+    Parameters
+    ----------
+    P6 : array_like, shape (6,) or (..., 6)
+        (p11, p12, p13, p22, p23, p33).
+    S, Z : array_like, shape (..., 3)
+    fallback : array_like, shape (3,) or (..., 3)
 
-        r^(1/2) grad_S V = (p11 r^(1/2) + 3 p12 r + 2 p22 r^(3/2) - p13 a) u + 2 (p13 + p23 r^(1/2)) Z
+    Returns
+    -------
+    ndarray, shape (..., 3)
 
-    (the r^(1/2) factor removes the singularity without changing the direction).
+    Notes
+    -----
+    Computed from :func:`gainsynth.simulation.lyapunov.grad_S_V_times_sqrt_r` (the r^(1/2)
+    factor removes the singularity without changing the direction).
     """
-    p11, p12, p13, p22, p23, _ = (P6[..., i:i + 1] for i in range(6))
-    r = np.linalg.norm(S, axis=-1, keepdims=True)
-    ok = r > 0
-    u = np.where(ok, S / np.where(ok, r, 1.0), 0.0)
-    q = np.sqrt(r)
-    a = np.sum(u * Z, axis=-1, keepdims=True)
-    g = (p11 * q + 3 * p12 * r + 2 * p22 * r * q - p13 * a) * u + 2 * (p13 + p23 * q) * Z
-    g = np.where(ok, g, 0.0)
-    return _unit(g, fallback)
+    S = np.asarray(S, dtype=float)
+    Z = np.asarray(Z, dtype=float)
+    Pv = np.moveaxis(np.asarray(P6, dtype=float), -1, 0)
+    g = np.stack(np.broadcast_arrays(*grad_S_V_times_sqrt_r(Pv, *_components(S), *_components(Z))), axis=-1)
+    n = np.linalg.norm(g, axis=-1, keepdims=True)
+    ok = n > 0
+    return np.where(ok, g / np.where(ok, n, 1.0), fallback)
 
 
 def evaluate(kind: int, params: np.ndarray, t: np.ndarray, S: np.ndarray, Z: np.ndarray) -> np.ndarray:
@@ -201,46 +227,34 @@ def evaluate(kind: int, params: np.ndarray, t: np.ndarray, S: np.ndarray, Z: np.
     Returns
     -------
     ndarray, shape (..., 3)
+
+    Raises
+    ------
+    BadInputError
+        Unknown (or rate-limited) kind.
     """
+    if kind not in KIND_NAMES or kind == RATE_LIMITED:
+        raise BadInputError(f"unknown disturbance kind {kind!r}")
     p = np.asarray(params, dtype=float)
-    t = np.asarray(t, dtype=float)[..., None]
-    L = p[..., 0:1]
-    if kind == ZERO:
-        return np.zeros(np.broadcast_shapes(t.shape[:-1] + (3,), S.shape))
-    if kind == SINE:
-        return p[..., 1:4] * np.sin(p[..., 4:7] * t + p[..., 7:10])
-    if kind == SQUARE:
-        period, phase, d1, d2, duty = p[..., 1:2], p[..., 2:3], p[..., 3:6], p[..., 6:9], p[..., 9:10]
-        frac = np.mod(t / period + phase, 1.0)
-        return L * np.where(frac < duty, d1, d2)
-    if kind == ROTATE:
-        th = p[..., 1:2] * t + p[..., 2:3]
-        return L * (np.cos(th) * p[..., 3:6] + np.sin(th) * p[..., 6:9])
-    if kind == RANDOM:
-        seg = np.floor(t[..., 0] / p[..., 1])
-        return L * random_direction(p[..., 2], seg)
-    if kind == AGAINST_Z:
-        return -L * _unit(Z, -p[..., 1:4])
-    if kind == ALONG_S:
-        return L * _unit(S, p[..., 1:4])
-    if kind == GRAD_V:
-        return L * grad_S_direction(p[..., 1:7], S, Z, p[..., 7:10])
-    if kind == MIXED:
-        w = (p[..., 1:2] * _unit(S, np.zeros(3)) + p[..., 2:3] * _unit(Z, np.zeros(3))
-             + p[..., 3:4] * p[..., 4:7])
-        return L * _unit(w, p[..., 4:7])
-    raise BadInputError(f"unknown disturbance kind {kind!r}")
+    t = np.asarray(t, dtype=float)
+    S = np.asarray(S, dtype=float)
+    Z = np.asarray(Z, dtype=float)
+    shape = np.broadcast_shapes(t.shape, p.shape[:-1], S.shape[:-1], Z.shape[:-1])
+    with np.errstate(over="ignore"):
+        x = xi_of_kind(kind, np.moveaxis(p, -1, 0), 0, t, *_components(S), *_components(Z))
+    return np.stack([np.broadcast_to(c, shape) for c in x], axis=-1)
 
 
 # --------------------------------------------------------------------------------------
 # factories
 # --------------------------------------------------------------------------------------
-def _params(L: float, values: dict[int, Sequence[float] | float]) -> np.ndarray:
+def _params(L: float, values: dict[int, ArrayLike]) -> np.ndarray:
+    """Parameter vector with ``p[L_BOUND] = L`` and each value (scalar or vector) at its offset."""
     p = np.zeros(NPARAM)
-    p[0] = L
+    p[L_BOUND] = L
     for i, v in values.items():
-        v = np.atleast_1d(np.asarray(v, dtype=float))
-        p[i:i + v.size] = v
+        arr = np.atleast_1d(np.asarray(v, dtype=float))
+        p[i:i + arr.size] = arr
     return p
 
 
@@ -273,7 +287,8 @@ def paper_sinusoid(L: float, omega: float = 3.5, phases: Sequence[float] = (0.0,
     omega = positive("omega", omega)
     A = np.full(3, L / math.sqrt(3.0))
     ph = np.asarray(phases, dtype=float)
-    return DisturbanceSpec(f"sine(w={omega:.3g})", SINE, _params(L, {1: A, 4: np.full(3, omega), 7: ph}),
+    return DisturbanceSpec(f"sine(w={omega:.3g})", SINE, _params(L, {SINE_AMPLITUDE: A, SINE_OMEGA: np.full(3, omega),
+                                                                        SINE_PHASE: ph}),
                            L, L * omega)
 
 
@@ -286,7 +301,7 @@ def sine(L: float, amplitudes: Sequence[float], omegas: Sequence[float],
         A = A * (L / np.linalg.norm(A))
     w = np.asarray(omegas, dtype=float)
     return DisturbanceSpec(f"sine(A={_fmt(A)},w={_fmt(w)})", SINE,
-                           _params(L, {1: A, 4: w, 7: np.asarray(phases, float)}), L,
+                           _params(L, {SINE_AMPLITUDE: A, SINE_OMEGA: w, SINE_PHASE: np.asarray(phases, float)}), L,
                            float(np.linalg.norm(A * w)))
 
 
@@ -301,7 +316,8 @@ def square_wave(L: float, period: float, direction=_DIAG, *, phase: float = 0.0,
         raise BadInputError(f"duty must be in [0, 1], got {duty!r}")
     tag = "" if direction2 is None else f",d2={_fmt(d2)}"
     return DisturbanceSpec(f"square(T={period:.3g},d={_fmt(d1)}{tag},ph={phase:.2g},duty={duty:.2g})",
-                           SQUARE, _params(L, {1: period, 2: phase, 3: d1, 6: d2, 9: duty}), L, None)
+                           SQUARE, _params(L, {SQUARE_PERIOD: period, SQUARE_PHASE: phase, SQUARE_DIR1: d1,
+                                              SQUARE_DIR2: d2, SQUARE_DUTY: duty}), L, None)
 
 
 def constant(L: float, direction=_DIAG) -> DisturbanceSpec:
@@ -309,7 +325,8 @@ def constant(L: float, direction=_DIAG) -> DisturbanceSpec:
     L = positive("L", L)
     d = _direction(direction)
     return DisturbanceSpec(f"constant(d={_fmt(d)})", SQUARE,
-                           _params(L, {1: 1.0, 2: 0.0, 3: d, 6: d, 9: 1.0}), L, 0.0)
+                           _params(L, {SQUARE_PERIOD: 1.0, SQUARE_PHASE: 0.0, SQUARE_DIR1: d,
+                                       SQUARE_DIR2: d, SQUARE_DUTY: 1.0}), L, 0.0)
 
 
 def rotating(L: float, omega: float, e1=(1.0, 0.0, 0.0), e2=(0.0, 1.0, 0.0), phase: float = 0.0) -> DisturbanceSpec:
@@ -320,7 +337,8 @@ def rotating(L: float, omega: float, e1=(1.0, 0.0, 0.0), e2=(0.0, 1.0, 0.0), pha
     b = np.asarray(e2, dtype=float) - a * np.dot(a, e2)
     b = _direction(b, "e2 (orthogonalised)")
     return DisturbanceSpec(f"rotate(w={omega:.3g},e1={_fmt(a)},e2={_fmt(b)})", ROTATE,
-                           _params(L, {1: omega, 2: phase, 3: a, 6: b}), L, L * omega)
+                           _params(L, {ROTATE_OMEGA: omega, ROTATE_PHASE: phase, ROTATE_E1: a, ROTATE_E2: b}),
+                           L, L * omega)
 
 
 def random_switching(L: float, dwell: float, seed: int = 0) -> DisturbanceSpec:
@@ -328,33 +346,26 @@ def random_switching(L: float, dwell: float, seed: int = 0) -> DisturbanceSpec:
     L = positive("L", L)
     dwell = positive("dwell", dwell)
     return DisturbanceSpec(f"random(dwell={dwell:.3g},seed={int(seed)})", RANDOM,
-                           _params(L, {1: dwell, 2: float(int(seed))}), L, None)
+                           _params(L, {RANDOM_DWELL: dwell, RANDOM_SEED: float(int(seed))}), L, None)
 
 
 def against_Z(L: float, fallback=_DIAG) -> DisturbanceSpec:
     """State feedback xi = -L Z/||Z||."""
     L = positive("L", L)
-    return DisturbanceSpec("against-Z", AGAINST_Z, _params(L, {1: _direction(fallback)}), L, None)
+    return DisturbanceSpec("against-Z", AGAINST_Z, _params(L, {FALLBACK: _direction(fallback)}), L, None)
 
 
 def along_S(L: float, fallback=_DIAG) -> DisturbanceSpec:
     """State feedback xi = +L S/||S||."""
     L = positive("L", L)
-    return DisturbanceSpec("along-S", ALONG_S, _params(L, {1: _direction(fallback)}), L, None)
-
-
-def p_to_vec(P) -> np.ndarray:
-    """(p11, p12, p13, p22, p23, p33) of a symmetric 3x3 ``P``."""
-    P = np.asarray(P, dtype=float)
-    if P.shape != (3, 3) or not np.all(np.isfinite(P)):
-        raise BadInputError(f"P must be a finite 3x3 matrix, got shape {P.shape}")
-    return np.array([P[0, 0], P[0, 1], P[0, 2], P[1, 1], P[1, 2], P[2, 2]])
+    return DisturbanceSpec("along-S", ALONG_S, _params(L, {FALLBACK: _direction(fallback)}), L, None)
 
 
 def against_lyapunov(L: float, P, fallback=_DIAG) -> DisturbanceSpec:
     """xi = L grad_S V/||grad_S V||: maximises dV/dt pointwise (V of the ellipsoid ``P``)."""
     L = positive("L", L)
-    return DisturbanceSpec("grad-V", GRAD_V, _params(L, {1: p_to_vec(P), 7: _direction(fallback)}), L, None)
+    return DisturbanceSpec("grad-V", GRAD_V, _params(L, {GRAD_V_P: p_to_vec(P),
+                                                                   GRAD_V_FALLBACK: _direction(fallback)}), L, None)
 
 
 def mixed_feedback(L: float, c_s: float, c_z: float, c_d: float = 0.0, direction=_DIAG) -> DisturbanceSpec:
@@ -362,21 +373,21 @@ def mixed_feedback(L: float, c_s: float, c_z: float, c_d: float = 0.0, direction
     L = positive("L", L)
     d = _direction(direction)
     return DisturbanceSpec(f"mixed(cs={c_s:.2g},cz={c_z:.2g},cd={c_d:.2g},d={_fmt(d)})", MIXED,
-                           _params(L, {1: c_s, 2: c_z, 3: c_d, 4: d}), L, None)
+                           _params(L, {MIXED_CS: c_s, MIXED_CZ: c_z, MIXED_CD: c_d, MIXED_DIR: d}), L, None)
 
 
 def rate_limited(inner: DisturbanceSpec, L_dot: float) -> DisturbanceSpec:
     """Follow ``inner`` with ||xi_dot|| <= L_dot (see module docstring)."""
     L_dot = positive("L_dot", L_dot)
     if inner.kind == RATE_LIMITED:
-        inner_kind, inner_p = int(inner.params[2]), inner.params[INNER:]
-        L_dot = min(L_dot, float(inner.params[1]))
+        inner_kind, inner_p = int(inner.params[RATE_INNER_KIND]), inner.params[INNER:]
+        L_dot = min(L_dot, float(inner.params[RATE_LIMIT]))
     else:
         inner_kind, inner_p = inner.kind, inner.params
     if np.any(inner_p[NPARAM - INNER:] != 0):
         raise BadInputError(f"disturbance {inner.name!r} has too many parameters to be rate-limited")
     p = np.zeros(NPARAM)
-    p[0], p[1], p[2] = inner.L, L_dot, inner_kind
+    p[L_BOUND], p[RATE_LIMIT], p[RATE_INNER_KIND] = inner.L, L_dot, inner_kind
     p[INNER:] = inner_p[:NPARAM - INNER]
     ld = L_dot if inner.L_dot is None else min(L_dot, inner.L_dot)
     return DisturbanceSpec(f"ratelim({L_dot:.3g},{inner.name})", RATE_LIMITED, p, inner.L, ld)
@@ -509,132 +520,11 @@ def check_bounds(spec: DisturbanceSpec, t: np.ndarray, S: np.ndarray, Z: np.ndar
     return float(np.max(np.linalg.norm(xi, axis=-1)) / spec.L - 1.0)
 
 
-# --------------------------------------------------------------------------------------
-# adversary search
-# --------------------------------------------------------------------------------------
-def _angles_to_dir(theta, phi) -> np.ndarray:
-    return np.array([math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi), math.cos(theta)])
-
-
-#: Parametrised adversary families: (parameter bounds, builder(L, x) -> spec).
-ADVERSARY_FAMILIES: dict[str, tuple[list[tuple[float, float]], Callable[[float, np.ndarray], DisturbanceSpec]]] = {
-    # log10 period, phase, (theta, phi) of d1 and of d2, duty
-    "square": ([(-1.5, 1.3), (0.0, 1.0), (0.0, math.pi), (0.0, 2 * math.pi), (0.0, math.pi),
-                (0.0, 2 * math.pi), (0.05, 0.95)],
-               lambda L, x: square_wave(L, 10.0 ** x[0], _angles_to_dir(x[2], x[3]), phase=x[1],
-                                        direction2=_angles_to_dir(x[4], x[5]), duty=x[6])),
-    # c_s, c_z, c_d, (theta, phi) of d
-    "mixed": ([(-1.0, 1.0), (-1.0, 1.0), (-1.0, 1.0), (0.0, math.pi), (0.0, 2 * math.pi)],
-              lambda L, x: mixed_feedback(L, x[0], x[1], x[2], _angles_to_dir(x[3], x[4]))),
-}
-
-
-@dataclass
-class AdversaryResult:
-    """Best adversary found by :func:`search_adversary`."""
-
-    best: DisturbanceSpec
-    value: float
-    objective: str
-    family: str
-    n_runs: int
-    x: list = field(default_factory=list)
-
-    def to_json(self) -> dict:
-        return {"best": self.best.name, "value": self.value, "objective": self.objective,
-                "family": self.family, "n_runs": self.n_runs, "x": list(map(float, self.x))}
-
-
-def search_adversary(gains, L: float, *, objective: str = "Z_norm", family: str = "square",
-                     L_dot: float | None = None, P=None, budget: int = 400, seed: int = 0,
-                     S0=None, Z0=None, t_final: float = 16.0, t_steady: float = 8.0,
-                     dt: float = 1e-3, backend: str = "auto") -> AdversaryResult:
-    """Tune a parametrised adversary to maximise a steady quantity (derivative-free, bounded budget).
-
-    Differential evolution (:func:`scipy.optimize.differential_evolution`, ``vectorized=True``)
-    over the family's box; each generation is simulated as one batch.
-
-    Parameters
-    ----------
-    gains : Gains
-    L : float
-        Norm bound of the adversary.
-    objective : {"S_norm", "Z_norm", "V"}
-        Maximised quantity: steady max ||S||, ||Z||, or max V (needs ``P``).
-    family : {"square", "mixed"}
-        See :data:`ADVERSARY_FAMILIES`.
-    L_dot : float, optional
-        If given, candidates are rate limited (:func:`rate_limited`).
-    budget : int
-        Upper bound on the number of simulated runs.
-    S0, Z0 : array_like, optional
-        Initial state (default rest).
-
-    Returns
-    -------
-    AdversaryResult
-    """
-    from scipy.optimize import differential_evolution
-
-    from gainsynth.simulation.sliding import simulate
-
-    if family not in ADVERSARY_FAMILIES:
-        raise BadInputError(f"unknown adversary family {family!r}; known: {', '.join(sorted(ADVERSARY_FAMILIES))}")
-    if objective not in ("S_norm", "Z_norm", "V"):
-        raise BadInputError(f"unknown objective {objective!r}; use 'S_norm', 'Z_norm' or 'V'")
-    if objective == "V" and P is None:
-        raise BadInputError("objective 'V' needs P")
-    L = positive("L", L)
-    box, build = ADVERSARY_FAMILIES[family]
-    dim = len(box)
-    popsize = 6
-    pop = popsize * dim
-    maxiter = max(1, int(budget) // pop - 1)
-    S0 = np.zeros(3) if S0 is None else np.asarray(S0, float)
-    Z0 = np.zeros(3) if Z0 is None else np.asarray(Z0, float)
-    count = [0]
-
-    def make_spec(x):
-        spec = build(L, x)
-        return rate_limited(spec, L_dot) if L_dot is not None else spec
-
-    def f(X):
-        X = np.atleast_2d(X.T).reshape(-1, dim) if X.ndim == 2 else X[None, :]
-        specs = [make_spec(x) for x in X]
-        n = len(specs)
-        res = simulate(gains, specs, np.tile(S0, (n, 1)), np.tile(Z0, (n, 1)), t_final=t_final,
-                       dt=dt, t_steady=t_steady, pairing="zip", P=P, backend=backend)
-        count[0] += n
-        if objective == "S_norm":
-            v = res["max_S_steady"]
-        elif objective == "Z_norm":
-            v = res["max_Z_steady"]
-        else:
-            v = _max_V_steady(res, P, specs, gains, S0, Z0, t_final, t_steady, dt, backend)
-        return -np.asarray(v, float)
-
-    out = differential_evolution(f, box, popsize=popsize, maxiter=maxiter, seed=seed, tol=0.0,
-                                 vectorized=True, updating="deferred", polish=False, init="sobol")
-    best = make_spec(out.x)
-    return AdversaryResult(best=best, value=float(-out.fun), objective=objective, family=family,
-                           n_runs=count[0], x=list(out.x))
-
-
-def _max_V_steady(res, P, specs, gains, S0, Z0, t_final, t_steady, dt, backend):
-    """max V over the steady window (recorded trajectory, decimated every 10 steps)."""
-    from gainsynth.simulation.sliding import simulate
-
-    n = len(specs)
-    r = simulate(gains, specs, np.tile(S0, (n, 1)), np.tile(Z0, (n, 1)), t_final=t_final, dt=dt,
-                 t_steady=t_steady, pairing="zip", P=P, backend=backend, record_every=10)
-    tt = r.trajectory["t"]
-    return np.max(r.trajectory["V"][:, tt >= t_steady], axis=1)
-
-
 __all__ = [
     "DisturbanceSpec", "NPARAM", "KIND_NAMES", "REGISTRY", "available", "make", "library",
     "zero", "paper_sinusoid", "sine", "square_wave", "constant", "rotating", "random_switching",
     "against_Z", "along_S", "against_lyapunov", "mixed_feedback", "rate_limited", "evaluate",
-    "p_to_vec", "grad_S_direction", "random_direction", "check_bounds",
-    "search_adversary", "AdversaryResult", "ADVERSARY_FAMILIES",
+    "p_to_vec", "grad_S_direction", "random_direction", "check_bounds", "FEEDBACK_KINDS",
+    "ZERO", "SINE", "SQUARE", "ROTATE", "RANDOM", "AGAINST_Z", "ALONG_S", "GRAD_V", "MIXED",
+    "RATE_LIMITED", "INNER",
 ]
