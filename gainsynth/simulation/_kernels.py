@@ -9,11 +9,17 @@ module holds the time loop and the running statistics, plus one speed-up that is
 re-evaluation of :func:`~gainsynth.simulation.kinds.xi_sine` / ``xi_rotate``: a phasor
 recurrence for sin/cos(omega t + phase), resynchronised every 1024 steps (drift ~1e-13).
 
-Numba caches compiled code by the source file of the kernel, not of the functions it calls:
-after editing a formula module, clear the cache (``gainsynth._paths.cache_dir("numba")``).
+Numba keys its on-disk cache on the source file of the compiled function only, not on the
+functions it calls.  So the helpers here are plain functions too (``register_jitable``,
+compiled into the caller), there is a single compiled entry point, :func:`batch_numba`, and it
+is built by :func:`_compile_batch` as a closure over :data:`FORMULAS_DIGEST`, a hash of the
+formula modules' sources: numba includes closure variables in the cache key, so editing a
+formula recompiles the kernel instead of loading a stale one.
 """
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
 
 import numpy as np
@@ -44,9 +50,21 @@ from gainsynth.simulation.kinds import (
 
 __all__ = ["batch_numba"]
 
-for _module in (closed_loop, lyapunov, kinds, steps):
-    for _function in _module.KERNEL_FUNCTIONS:
+_FORMULA_MODULES = (closed_loop, lyapunov, kinds, steps, sc)
+for _module in _FORMULA_MODULES:
+    for _function in getattr(_module, "KERNEL_FUNCTIONS", ()):
         register_jitable(_function)
+
+
+def _formulas_digest() -> str:
+    h = hashlib.sha256()
+    for module in _FORMULA_MODULES:
+        h.update(inspect.getsource(module).encode())
+    return h.hexdigest()
+
+
+#: Hash of the sources of the formula modules the kernel compiles in (part of its cache key).
+FORMULAS_DIGEST = _formulas_digest()
 
 _rhs3 = closed_loop.rhs3
 _xi = kinds.xi_of_kind
@@ -58,7 +76,7 @@ _V = lyapunov.V_from_components
 RESYNC_MASK = 1023
 
 
-@njit
+@register_jitable
 def _init_stats(st):
     for j in range(sc.NSTAT):
         st[j] = 0.0
@@ -77,7 +95,7 @@ def _init_stats(st):
     st[sc.NAN_STEP] = -1.0
 
 
-@njit
+@register_jitable
 def _enter(st, t, V, level, rS, rZ):
     """The run enters {V <= level} at t: start the inside statistics."""
     st[sc.T_ENTER] = t
@@ -89,7 +107,7 @@ def _enter(st, t, V, level, rS, rZ):
     st[sc.T_MAX_Z_INSIDE] = t
 
 
-@njit
+@register_jitable
 def _one_run(method, k1, k2, k3, k4, S0, Z0, kind, p, dt, nsteps, i_steady, Pv, has_P,
              level, gamma, beta, use_env, st, Sf, Zf, rec_every, recS, recZ, recV):
     s0, s1, s2 = S0[0], S0[1], S0[2]
@@ -276,16 +294,23 @@ def _one_run(method, k1, k2, k3, k4, S0, Z0, kind, p, dt, nsteps, i_steady, Pv, 
     Zf[0], Zf[1], Zf[2] = z0, z1, z2
 
 
-@njit(parallel=True)
-def batch_numba(method, k, S0, Z0, kinds_, params, dt, nsteps, i_steady, Pv, has_P, level,
-                gamma, beta, use_env, stats, Sf, Zf, rec_every, recS, recZ, recV):
-    """Advance every run (row of ``S0``/``Z0``/``kinds_``/``params``) over ``nsteps`` steps.
+def _compile_batch(formulas_digest: str):
+    """Compile :func:`batch_numba`, its cache entry keyed on ``formulas_digest``."""
 
-    Fills ``stats`` (columns :data:`gainsynth.simulation.statistics.STAT_NAMES`), the final
-    states ``Sf``, ``Zf`` and, when ``rec_every > 0``, the records ``recS``, ``recZ``, ``recV``.
-    Same arguments as :func:`gainsynth.simulation._reference.batch_numpy`.
-    """
-    for i in prange(S0.shape[0]):
-        _one_run(method, k[0], k[1], k[2], k[3], S0[i], Z0[i], kinds_[i], params[i], dt, nsteps,
-                 i_steady, Pv, has_P, level, gamma, beta, use_env, stats[i], Sf[i], Zf[i],
-                 rec_every, recS[i], recZ[i], recV[i])
+    @njit(parallel=True)
+    def batch_numba(method, k, S0, Z0, kinds_, params, dt, nsteps, i_steady, Pv, has_P, level,
+                    gamma, beta, use_env, stats, Sf, Zf, rec_every, recS, recZ, recV):
+        formulas_digest  # noqa: B018 - a closure variable, hence part of numba's cache key
+        for i in prange(S0.shape[0]):
+            _one_run(method, k[0], k[1], k[2], k[3], S0[i], Z0[i], kinds_[i], params[i], dt, nsteps,
+                     i_steady, Pv, has_P, level, gamma, beta, use_env, stats[i], Sf[i], Zf[i],
+                     rec_every, recS[i], recZ[i], recV[i])
+
+    return batch_numba
+
+
+#: Advance every run (row of ``S0``/``Z0``/``kinds_``/``params``) over ``nsteps`` steps: fills
+#: ``stats`` (columns :data:`gainsynth.simulation.statistics.STAT_NAMES`), the final states
+#: ``Sf``, ``Zf`` and, when ``rec_every > 0``, the records ``recS``, ``recZ``, ``recV``.  Same
+#: arguments as :func:`gainsynth.simulation._reference.batch_numpy`.
+batch_numba = _compile_batch(FORMULAS_DIGEST)

@@ -28,7 +28,7 @@ __all__ = [
     "SQUARE_DIR1", "SQUARE_DIR2", "SQUARE_DUTY", "ROTATE_OMEGA", "ROTATE_PHASE", "ROTATE_E1",
     "ROTATE_E2", "RANDOM_DWELL", "RANDOM_SEED", "FALLBACK", "GRAD_V_P", "GRAD_V_FALLBACK",
     "MIXED_CS", "MIXED_CZ", "MIXED_CD", "MIXED_DIR", "RATE_LIMIT", "RATE_INNER_KIND",
-    "unit3", "splitmix64", "random_unit_vector", "xi_sine", "xi_square", "xi_rotate",
+    "unit3", "splitmix64", "random_sphere_point", "random_unit_vector", "xi_sine", "xi_square", "xi_rotate",
     "xi_random", "xi_against_Z", "xi_along_S", "xi_grad_V", "xi_mixed", "xi_of_kind",
     "rate_limited_step", "KERNEL_FUNCTIONS",
 ]
@@ -96,16 +96,21 @@ def splitmix64(x):
     return x ^ (x >> np.uint64(31))
 
 
-def random_unit_vector(seed, segment):
-    """Pseudo-random unit vector (uniform on the sphere) for integer-valued (seed, segment)."""
+def random_sphere_point(seed, segment):
+    """(rho, phi, z) of a pseudo-random point, uniform on the unit sphere, for integer-valued
+    (seed, segment): the point is (rho cos phi, rho sin phi, z)."""
     key = np.uint64(np.int64(seed)) * np.uint64(0x100000001B3) + np.uint64(np.int64(segment))
     h1 = splitmix64(key)
     h2 = splitmix64(h1)
     u1 = np.float64(h1 >> np.uint64(11)) * _INV_2_53
     u2 = np.float64(h2 >> np.uint64(11)) * _INV_2_53
     zc = 2.0 * u1 - 1.0
-    rho = np.sqrt(np.maximum(0.0, 1.0 - zc * zc))
-    phi = _TWO_PI * u2
+    return np.sqrt(np.maximum(0.0, 1.0 - zc * zc)), _TWO_PI * u2, zc
+
+
+def random_unit_vector(seed, segment):
+    """The unit vector of :func:`random_sphere_point`."""
+    rho, phi, zc = random_sphere_point(seed, segment)
     return rho * np.cos(phi), rho * np.sin(phi), zc
 
 
@@ -144,8 +149,8 @@ def xi_rotate(p, o, t):
 def xi_random(p, o, t):
     """Norm L, direction :func:`random_unit_vector` (seed, floor(t/dwell))."""
     L = p[o + L_BOUND]
-    r0, r1, r2 = random_unit_vector(p[o + RANDOM_SEED], np.floor(t / p[o + RANDOM_DWELL]))
-    return L * r0, L * r1, L * r2
+    rho, phi, zc = random_sphere_point(p[o + RANDOM_SEED], np.floor(t / p[o + RANDOM_DWELL]))
+    return L * rho * np.cos(phi), L * rho * np.sin(phi), L * zc
 
 
 def xi_against_Z(p, o, z0, z1, z2):
@@ -219,6 +224,6 @@ def rate_limited_step(x0, x1, x2, g0, g1, g2, limit):
 
 
 #: Plain functions of this module that compiled kernels call.
-KERNEL_FUNCTIONS = (unit3, splitmix64, random_unit_vector, xi_sine, xi_square, xi_rotate,
+KERNEL_FUNCTIONS = (unit3, splitmix64, random_sphere_point, random_unit_vector, xi_sine, xi_square, xi_rotate,
                     xi_random, xi_against_Z, xi_along_S, xi_grad_V, xi_mixed, xi_of_kind,
                     rate_limited_step)
