@@ -119,7 +119,10 @@ def test_implicit_step_solves_the_backward_euler_equations():
     a, b, c = 1 + h * k2 + h * h * k4, h * k1, h * h * k3
     S, Z = _states(200)
     xi = RNG.normal(size=S.shape) * 0.3
-    out = np.array(steps.implicit_step(a, b, c, h, 1 / h, k3, k4, *S.T, *Z.T, *xi.T)).T
+    out = np.array(steps.implicit_step_batch(a, b, c, h, 1 / h, k3, k4, *S.T, *Z.T, *xi.T)).T
+    # the scalar form (compiled into the kernel) takes the same values
+    for i in range(0, 200, 17):
+        assert steps.implicit_step(a, b, c, h, 1 / h, k3, k4, *S[i], *Z[i], *xi[i]) == tuple(out[i])
     Sn, Zn = out[:, :3], out[:, 3:]
     moving = np.linalg.norm(Sn, axis=-1) > 0
     assert moving.any()

@@ -23,11 +23,11 @@ import inspect
 import math
 
 import numpy as np
-from numba.extending import register_jitable
+from numba.extending import overload, register_jitable
 
 from gainsynth import closed_loop
 from gainsynth._jit import njit, prange
-from gainsynth.simulation import kinds, lyapunov, steps
+from gainsynth.simulation import kinds, lyapunov, scalar, steps
 from gainsynth.simulation import statistics as sc
 from gainsynth.simulation.kinds import (
     INNER,
@@ -50,7 +50,15 @@ from gainsynth.simulation.kinds import (
 
 __all__ = ["batch_numba"]
 
-_FORMULA_MODULES = (closed_loop, lyapunov, kinds, steps, sc)
+@overload(scalar.select)
+def _select_scalar(condition, a, b):
+    """Compiled :func:`gainsynth.simulation.scalar.select`: the scalar branch."""
+    def impl(condition, a, b):
+        return a if condition else b
+    return impl
+
+
+_FORMULA_MODULES = (closed_loop, scalar, lyapunov, kinds, steps, sc)
 for _module in _FORMULA_MODULES:
     for _function in getattr(_module, "KERNEL_FUNCTIONS", ()):
         register_jitable(_function)

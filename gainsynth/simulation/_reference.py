@@ -2,7 +2,8 @@
 
 Vectorised over runs, one step at a time.  It evaluates the same shared formulas as the
 compiled kernel (:func:`gainsynth.closed_loop.rhs3`, :func:`gainsynth.simulation.kinds.xi_of_kind`,
-:func:`gainsynth.simulation.steps.implicit_step`, :func:`gainsynth.simulation.lyapunov.V_from_components`)
+:func:`gainsynth.simulation.steps.implicit_step_batch`,
+:func:`gainsynth.simulation.lyapunov.V_from_components`)
 but with its own time loop and statistics bookkeeping, and without the kernel's phasor
 recurrence, so agreement of the two backends checks the compiled loop.
 """
@@ -17,7 +18,7 @@ from gainsynth.simulation import statistics as sc
 from gainsynth.simulation.kinds import INNER, NPARAM, RATE_INNER_KIND, RATE_LIMIT, RATE_LIMITED, xi_of_kind
 from gainsynth.simulation.kinds import rate_limited_step as _rate_step
 from gainsynth.simulation.lyapunov import V_from_components
-from gainsynth.simulation.steps import implicit_step
+from gainsynth.simulation.steps import implicit_step_batch
 
 __all__ = ["batch_numpy"]
 
@@ -137,11 +138,12 @@ def batch_numpy(method, k, S0, Z0, kinds, params, dt, nsteps, i_steady, Pv, has_
         t, t1 = n * h, (n + 1) * h
         if np.any(ratelim):
             g = _xi(params, t1, S, Z, groups)
-            xr = np.stack(_rate_step(x[:, 0], x[:, 1], x[:, 2], g[:, 0], g[:, 1], g[:, 2], h * ld), axis=-1)
+            with np.errstate(invalid="ignore"):   # runs that are not rate limited have ld = 0
+                xr = np.stack(_rate_step(x[:, 0], x[:, 1], x[:, 2], g[:, 0], g[:, 1], g[:, 2], h * ld), axis=-1)
             x = np.where(ratelim[:, None], xr, x)
         if method == 0:
             x = xi_at(t1, S, Z)
-            new = implicit_step(a_, b_, c_, h, inv_h, k3, k4, S[:, 0], S[:, 1], S[:, 2],
+            new = implicit_step_batch(a_, b_, c_, h, inv_h, k3, k4, S[:, 0], S[:, 1], S[:, 2],
                                 Z[:, 0], Z[:, 1], Z[:, 2], x[:, 0], x[:, 1], x[:, 2])
             S = np.stack(new[:3], axis=-1)
             Z = np.stack(new[3:], axis=-1)

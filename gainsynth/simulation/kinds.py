@@ -5,8 +5,8 @@ Every disturbance is an integer *kind* plus a parameter vector ``p`` of length
 other parameters (``o`` is 0, or :data:`INNER` for the inner law of a rate-limited one).
 
 Each kind is written once, here, as a plain function of scalar components built from NumPy
-functions and without branches (selections are products with 0/1 masks, exact for finite
-values).  The same source therefore serves
+functions, with selections through :func:`gainsynth.simulation.scalar.select` instead of
+``if``.  The same source therefore serves
 
 * NumPy, batched: ``p`` is then indexed on its first axis (a ``(NPARAM, ...)`` array) and the
   components are arrays (:func:`gainsynth.simulation.disturbances.evaluate`);
@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from gainsynth.simulation.lyapunov import grad_S_V_times_sqrt_r
+from gainsynth.simulation.scalar import select
 
 __all__ = [
     "ZERO", "SINE", "SQUARE", "ROTATE", "RANDOM", "AGAINST_Z", "ALONG_S", "GRAD_V", "MIXED",
@@ -76,13 +77,12 @@ _INV_2_53 = 1.0 / 9007199254740992.0
 # helpers
 # --------------------------------------------------------------------------------------
 def unit3(x0, x1, x2, f0, f1, f2):
-    """x/||x||, or the fallback f where x = 0 (branch-free; exact selection)."""
+    """x/||x||, or the fallback f where x = 0."""
     n = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
     nonzero = n > 0.0
-    zero = 1.0 - nonzero
-    n_safe = n + zero
-    return (x0 / n_safe * nonzero + f0 * zero, x1 / n_safe * nonzero + f1 * zero,
-            x2 / n_safe * nonzero + f2 * zero)
+    n_safe = select(nonzero, n, 1.0)
+    return (select(nonzero, x0 / n_safe, f0), select(nonzero, x1 / n_safe, f1),
+            select(nonzero, x2 / n_safe, f2))
 
 
 def splitmix64(x):
@@ -129,10 +129,9 @@ def xi_square(p, o, t):
     L = p[o + L_BOUND]
     x = t / p[o + SQUARE_PERIOD] + p[o + SQUARE_PHASE]
     first = (x - np.floor(x)) < p[o + SQUARE_DUTY]
-    second = 1.0 - first
     d1, d2 = o + SQUARE_DIR1, o + SQUARE_DIR2
-    return (L * (p[d1] * first + p[d2] * second), L * (p[d1 + 1] * first + p[d2 + 1] * second),
-            L * (p[d1 + 2] * first + p[d2 + 2] * second))
+    return (L * select(first, p[d1], p[d2]), L * select(first, p[d1 + 1], p[d2 + 1]),
+            L * select(first, p[d1 + 2], p[d2 + 2]))
 
 
 def xi_rotate(p, o, t):
@@ -217,9 +216,7 @@ def rate_limited_step(x0, x1, x2, g0, g1, g2, limit):
     """x + clip(g - x, limit): move from x towards the target g by at most ``limit``."""
     d0, d1, d2 = g0 - x0, g1 - x1, g2 - x2
     nd = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-    over = nd > limit
-    keep = 1.0 - over
-    f = limit / (nd + keep) * over + keep
+    f = limit / np.maximum(nd, limit)   # limit/nd when over the limit, else exactly 1
     return x0 + d0 * f, x1 + d1 * f, x2 + d2 * f
 
 

@@ -13,7 +13,8 @@ and its gradient (S != 0), with u = S/r and a = u·Z,
 
 The finite-time certificate uses the same V in (S, W), W = Z + xi.  The component functions
 (:func:`V_from_components`, :func:`grad_S_V_times_sqrt_r`, :func:`grad_Z_V`) are the one
-definition of these formulas: NumPy-compatible, branch-free, and compiled unchanged for the
+definition of these formulas: NumPy-compatible (selections through
+:func:`~gainsynth.simulation.scalar.select`), and compiled unchanged for the
 simulation kernels.  The tests compare them with the Kronecker form and with finite
 differences.
 """
@@ -22,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from gainsynth.errors import BadInputError
+from gainsynth.simulation.scalar import select
 
 __all__ = ["p_to_vec", "validate_P", "lyapunov_V", "scale_to_level", "V_from_components",
            "grad_S_V_times_sqrt_r", "grad_Z_V", "KERNEL_FUNCTIONS"]
@@ -105,14 +107,14 @@ def grad_S_V_times_sqrt_r(Pv, s0, s1, s2, z0, z1, z2):
     """||S||^(1/2) grad_S V (same direction as grad_S V, finite); ``(0, 0, 0)`` at S = 0."""
     r = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
     nonzero = r > 0.0
-    r_safe = r + (1.0 - nonzero)
+    r_safe = select(nonzero, r, 1.0)
     q = np.sqrt(r)
     u0, u1, u2 = s0 / r_safe, s1 / r_safe, s2 / r_safe
     a = u0 * z0 + u1 * z1 + u2 * z2
     cu = Pv[P11] * q + 3.0 * Pv[P12] * r + 2.0 * Pv[P22] * r * q - Pv[P13] * a
     cz = 2.0 * (Pv[P13] + Pv[P23] * q)
-    return ((cu * u0 + cz * z0) * nonzero, (cu * u1 + cz * z1) * nonzero,
-            (cu * u2 + cz * z2) * nonzero)
+    return (select(nonzero, cu * u0 + cz * z0, 0.0), select(nonzero, cu * u1 + cz * z1, 0.0),
+            select(nonzero, cu * u2 + cz * z2, 0.0))
 
 
 def grad_Z_V(Pv, s0, s1, s2, z0, z1, z2):
