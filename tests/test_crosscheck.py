@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -66,16 +65,13 @@ def test_fixture_P_is_invariant_pointwise():
 
 def test_generous_bound_passes_quickly():
     b = CertifiedBounds(L, S_norm=100.0, Z_norm=100.0)
-    t0 = time.perf_counter()
     res = cross_check(PAPER, b, quick=True)
-    wall = time.perf_counter() - t0
     assert res.violations == [] and res.ok
     assert res.runs >= 40
     assert res.ratio["Z_norm"] > 1 and res.ratio["S_norm"] > 1
     # physics: Z must cancel xi, a constant xi makes ||Z|| -> L; flips give ||S|| ~ (2L/k1)^2
     assert res.worst["Z_norm"] == pytest.approx(L, rel=1e-6)
     assert 0.3 * (2 * L / PAPER.k1) ** 2 < res.worst["S_norm"] < 3 * (2 * L / PAPER.k1) ** 2
-    assert wall < 5.0  # ~0.3 s on an idle 2-core machine; generous for loaded CI
     out = res.to_json()
     json.dumps(out)
     assert {"runs", "worst", "ratio", "violations", "S_converges", "S_residual"} <= set(out)

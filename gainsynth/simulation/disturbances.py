@@ -273,7 +273,22 @@ def _fmt(d: np.ndarray) -> str:
 
 
 def zero(L: float = 1.0) -> DisturbanceSpec:
-    """xi = 0."""
+    """xi = 0.
+
+    Parameters
+    ----------
+    L : float
+        Nominal norm bound (kept for reports).
+
+    Returns
+    -------
+    DisturbanceSpec
+
+    Raises
+    ------
+    BadInputError
+        Non-positive bounds or rates, zero or non-finite directions.
+    """
     L = positive("L", L)
     return DisturbanceSpec("zero", ZERO, _params(L, {}), L, 0.0)
 
@@ -282,6 +297,23 @@ def paper_sinusoid(L: float, omega: float = 3.5, phases: Sequence[float] = (0.0,
     """The paper's xi_i = A sin(omega t) on each axis, scaled so that ||xi|| <= L (A = L/sqrt 3).
 
     With the paper's L = 0.35 sqrt(3) this is exactly 0.35 sin(3.5 t) per axis.
+
+    Parameters
+    ----------
+    L : float
+        Norm bound.
+    omega : float
+        Angular frequency (rad/s); ``L_dot = L omega``.
+    phases : sequence of 3 floats
+
+    Returns
+    -------
+    DisturbanceSpec
+
+    Raises
+    ------
+    BadInputError
+        Non-positive bounds or rates, zero or non-finite directions.
     """
     L = positive("L", L)
     omega = positive("omega", omega)
@@ -294,7 +326,22 @@ def paper_sinusoid(L: float, omega: float = 3.5, phases: Sequence[float] = (0.0,
 
 def sine(L: float, amplitudes: Sequence[float], omegas: Sequence[float],
          phases: Sequence[float] = (0.0, 0.0, 0.0)) -> DisturbanceSpec:
-    """General per-axis sinusoid; ``amplitudes`` are rescaled if their norm exceeds L."""
+    """General per-axis sinusoid; ``amplitudes`` are rescaled if their norm exceeds L.
+
+    Parameters
+    ----------
+    L : float
+    amplitudes, omegas, phases : sequence of 3 floats
+
+    Returns
+    -------
+    DisturbanceSpec
+
+    Raises
+    ------
+    BadInputError
+        Non-positive bounds or rates, zero or non-finite directions.
+    """
     L = positive("L", L)
     A = np.asarray(amplitudes, dtype=float)
     if np.linalg.norm(A) > L:
@@ -307,7 +354,29 @@ def sine(L: float, amplitudes: Sequence[float], omegas: Sequence[float],
 
 def square_wave(L: float, period: float, direction=_DIAG, *, phase: float = 0.0,
                 direction2=None, duty: float = 0.5) -> DisturbanceSpec:
-    """Square wave of norm L: L d1 for a ``duty`` fraction of each period, then L d2 (default -d1)."""
+    """Square wave of norm L: L d1 for a ``duty`` fraction of each period, then L d2 (default -d1).
+
+    Parameters
+    ----------
+    L, period : float
+    direction : array_like, shape (3,)
+        d1 (normalised).
+    phase : float
+        In periods.
+    direction2 : array_like, shape (3,), optional
+        d2 (default -d1).
+    duty : float
+        In [0, 1].
+
+    Returns
+    -------
+    DisturbanceSpec
+
+    Raises
+    ------
+    BadInputError
+        Non-positive bounds or rates, zero or non-finite directions.
+    """
     L = positive("L", L)
     period = positive("period", period)
     d1 = _direction(direction)
@@ -321,7 +390,22 @@ def square_wave(L: float, period: float, direction=_DIAG, *, phase: float = 0.0,
 
 
 def constant(L: float, direction=_DIAG) -> DisturbanceSpec:
-    """Constant xi = L d (sliding is possible: Z must converge to -xi, so ||Z|| -> L)."""
+    """Constant xi = L d (sliding is possible: Z must converge to -xi, so ||Z|| -> L).
+
+    Parameters
+    ----------
+    L : float
+    direction : array_like, shape (3,)
+
+    Returns
+    -------
+    DisturbanceSpec
+
+    Raises
+    ------
+    BadInputError
+        Non-positive bounds or rates, zero or non-finite directions.
+    """
     L = positive("L", L)
     d = _direction(direction)
     return DisturbanceSpec(f"constant(d={_fmt(d)})", SQUARE,
@@ -330,7 +414,24 @@ def constant(L: float, direction=_DIAG) -> DisturbanceSpec:
 
 
 def rotating(L: float, omega: float, e1=(1.0, 0.0, 0.0), e2=(0.0, 1.0, 0.0), phase: float = 0.0) -> DisturbanceSpec:
-    """Direction rotating at ``omega`` in the plane (e1, e2) with constant norm L."""
+    """Direction rotating at ``omega`` in the plane (e1, e2) with constant norm L.
+
+    Parameters
+    ----------
+    L, omega : float
+    e1, e2 : array_like, shape (3,)
+        The plane (e2 is orthogonalised against e1).
+    phase : float
+
+    Returns
+    -------
+    DisturbanceSpec
+
+    Raises
+    ------
+    BadInputError
+        Non-positive bounds or rates, zero or non-finite directions.
+    """
     L = positive("L", L)
     omega = positive("omega", omega)
     a = _direction(e1, "e1")
@@ -342,7 +443,22 @@ def rotating(L: float, omega: float, e1=(1.0, 0.0, 0.0), e2=(0.0, 1.0, 0.0), pha
 
 
 def random_switching(L: float, dwell: float, seed: int = 0) -> DisturbanceSpec:
-    """Norm-L piecewise-constant disturbance, new random direction every ``dwell``."""
+    """Norm-L piecewise-constant disturbance, new random direction every ``dwell``.
+
+    Parameters
+    ----------
+    L, dwell : float
+    seed : int
+
+    Returns
+    -------
+    DisturbanceSpec
+
+    Raises
+    ------
+    BadInputError
+        Non-positive bounds or rates, zero or non-finite directions.
+    """
     L = positive("L", L)
     dwell = positive("dwell", dwell)
     return DisturbanceSpec(f"random(dwell={dwell:.3g},seed={int(seed)})", RANDOM,
@@ -350,26 +466,93 @@ def random_switching(L: float, dwell: float, seed: int = 0) -> DisturbanceSpec:
 
 
 def against_Z(L: float, fallback=_DIAG) -> DisturbanceSpec:
-    """State feedback xi = -L Z/||Z||."""
+    """State feedback xi = -L Z/||Z||.
+
+    Parameters
+    ----------
+    L : float
+    fallback : array_like, shape (3,)
+        Direction of -xi at Z = 0.
+
+    Returns
+    -------
+    DisturbanceSpec
+
+    Raises
+    ------
+    BadInputError
+        Non-positive bounds or rates, zero or non-finite directions.
+    """
     L = positive("L", L)
     return DisturbanceSpec("against-Z", AGAINST_Z, _params(L, {FALLBACK: _direction(fallback)}), L, None)
 
 
 def along_S(L: float, fallback=_DIAG) -> DisturbanceSpec:
-    """State feedback xi = +L S/||S||."""
+    """State feedback xi = +L S/||S||.
+
+    Parameters
+    ----------
+    L : float
+    fallback : array_like, shape (3,)
+        Direction at S = 0.
+
+    Returns
+    -------
+    DisturbanceSpec
+
+    Raises
+    ------
+    BadInputError
+        Non-positive bounds or rates, zero or non-finite directions.
+    """
     L = positive("L", L)
     return DisturbanceSpec("along-S", ALONG_S, _params(L, {FALLBACK: _direction(fallback)}), L, None)
 
 
 def against_lyapunov(L: float, P, fallback=_DIAG) -> DisturbanceSpec:
-    """xi = L grad_S V/||grad_S V||: maximises dV/dt pointwise (V of the ellipsoid ``P``)."""
+    """xi = L grad_S V/||grad_S V||: maximises dV/dt pointwise (V of the ellipsoid ``P``).
+
+    Parameters
+    ----------
+    L : float
+    P : array_like, shape (3, 3)
+    fallback : array_like, shape (3,)
+        Direction at S = 0.
+
+    Returns
+    -------
+    DisturbanceSpec
+
+    Raises
+    ------
+    BadInputError
+        Non-positive bounds or rates, zero or non-finite directions.
+    """
     L = positive("L", L)
     return DisturbanceSpec("grad-V", GRAD_V, _params(L, {GRAD_V_P: p_to_vec(P),
                                                                    GRAD_V_FALLBACK: _direction(fallback)}), L, None)
 
 
 def mixed_feedback(L: float, c_s: float, c_z: float, c_d: float = 0.0, direction=_DIAG) -> DisturbanceSpec:
-    """xi = L w/||w||, w = c_s S/||S|| + c_z Z/||Z|| + c_d d."""
+    """xi = L w/||w||, w = c_s S/||S|| + c_z Z/||Z|| + c_d d.
+
+    Parameters
+    ----------
+    L : float
+    c_s, c_z, c_d : float
+        Weights.
+    direction : array_like, shape (3,)
+        d (also the fallback where w = 0).
+
+    Returns
+    -------
+    DisturbanceSpec
+
+    Raises
+    ------
+    BadInputError
+        Non-positive bounds or rates, zero or non-finite directions.
+    """
     L = positive("L", L)
     d = _direction(direction)
     return DisturbanceSpec(f"mixed(cs={c_s:.2g},cz={c_z:.2g},cd={c_d:.2g},d={_fmt(d)})", MIXED,
@@ -377,7 +560,23 @@ def mixed_feedback(L: float, c_s: float, c_z: float, c_d: float = 0.0, direction
 
 
 def rate_limited(inner: DisturbanceSpec, L_dot: float) -> DisturbanceSpec:
-    """Follow ``inner`` with ||xi_dot|| <= L_dot (see module docstring)."""
+    """Follow ``inner`` with ||xi_dot|| <= L_dot (see module docstring).
+
+    Parameters
+    ----------
+    inner : DisturbanceSpec
+        Followed law (a rate-limited one is unwrapped, its rate kept if smaller).
+    L_dot : float
+
+    Returns
+    -------
+    DisturbanceSpec
+
+    Raises
+    ------
+    BadInputError
+        Non-positive bounds or rates, zero or non-finite directions.
+    """
     L_dot = positive("L_dot", L_dot)
     if inner.kind == RATE_LIMITED:
         inner_kind, inner_p = int(inner.params[RATE_INNER_KIND]), inner.params[INNER:]
@@ -419,6 +618,19 @@ def available() -> list[str]:
 
 def make(name: str, L: float, **options) -> DisturbanceSpec:
     """Build a registered disturbance by name.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`REGISTRY`.
+    L : float
+        Norm bound.
+    **options
+        The factory's keyword options.
+
+    Returns
+    -------
+    DisturbanceSpec
 
     Raises
     ------
@@ -515,7 +727,20 @@ def library(L: float, *, L_dot: float | None = None, P=None, quick: bool = True,
 
 def check_bounds(spec: DisturbanceSpec, t: np.ndarray, S: np.ndarray, Z: np.ndarray,
                  rtol: float = 1e-12) -> float:
-    """Largest ||xi||/L - 1 over the given samples (<= rtol means the bound holds)."""
+    """Largest ||xi||/L - 1 over the given samples (<= rtol means the bound holds).
+
+    Parameters
+    ----------
+    spec : DisturbanceSpec
+    t : ndarray, shape (n,)
+    S, Z : ndarray, shape (n, 3)
+    rtol : float
+        Unused (the caller compares the result with its tolerance).
+
+    Returns
+    -------
+    float
+    """
     xi = spec(t, S, Z)
     return float(np.max(np.linalg.norm(xi, axis=-1)) / spec.L - 1.0)
 

@@ -13,7 +13,11 @@ functions, with selections through :func:`gainsynth.simulation.scalar.select` in
 * the compiled integrator, which compiles these functions with numba
   (:mod:`gainsynth.simulation._kernels`).
 
-This module must not import numba (the package imports it at start-up).
+Conventions of every ``xi_*`` function: ``p`` is the parameter vector (indexed on its first
+axis), ``o`` the offset of this law's parameters in it, ``t`` the time and ``s0, s1, s2``,
+``z0, z1, z2`` the components of S and Z (only those the kind depends on are arguments); each
+returns the three components of xi.  This module must not import numba (the package imports
+it at start-up).
 """
 from __future__ import annotations
 
@@ -191,7 +195,20 @@ def xi_mixed(p, o, s0, s1, s2, z0, z1, z2):
 def xi_of_kind(kind, p, o, t, s0, s1, s2, z0, z1, z2):
     """xi of one (non rate-limited) ``kind`` with parameters ``p[o:]`` at (t, S, Z).
 
-    ``ZERO`` and unknown kinds give 0 (callers validate the kind).
+    Parameters
+    ----------
+    kind : int
+        One of the kind constants; ``ZERO`` and unknown kinds give 0 (callers validate).
+    p : ndarray, shape (NPARAM,) or (NPARAM, ...)
+    o : int
+        0, or :data:`INNER` for the inner law of a rate-limited disturbance.
+    t : float or ndarray
+    s0, s1, s2, z0, z1, z2 : float or ndarray
+        Components of S and Z.
+
+    Returns
+    -------
+    tuple of 3 floats or ndarrays
     """
     if kind == SINE:
         return xi_sine(p, o, t)

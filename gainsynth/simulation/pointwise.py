@@ -132,8 +132,25 @@ def pointwise_check(gains: Gains, bounds: CertifiedBounds, *, n: int = 4000, see
                     outside_levels=(1.5, 4.0, 25.0), rtol: float = 1e-9) -> dict:
     """Sampled pointwise test of invariance (dV/dt <= 0 on V = 1) and of (56) outside.
 
-    Returns a JSON-ready dict with the worst normalised margins, the worst states and the
-    messages of any violation (``"violations"``).
+    Parameters
+    ----------
+    gains : Gains
+    bounds : CertifiedBounds
+        Needs ``P`` (else ``{}`` is returned); ``gamma``/``beta`` add the envelope test.
+    n : int
+        Number of sampled directions.
+    seed : int
+    outside_levels : sequence of float
+        Levels V0 > 1 where the envelope inequality is tested.
+    rtol : float
+        Tolerance relative to the size of the terms of dV/dt.
+
+    Returns
+    -------
+    dict
+        JSON-ready: the worst normalised margins, the worst states and the messages of any
+        violation (``"violations"``); ``"_boundary_worst"`` holds the 8 worst boundary states
+        (for the simulation stage, not JSON).
     """
     if bounds.P is None:
         return {}
