@@ -50,6 +50,33 @@ def nonnegative(name: str, value: float) -> float:
     return v
 
 
+def initial_state(name: str, value) -> tuple[float, ...] | None:
+    """An initial state (S1, S2, S3, Z1, Z2, Z3) as 6 finite floats, or None.
+
+    Accepts a 6-sequence, a pair (S0, Z0) of 3-sequences or a mapping ``{"S": .., "Z": ..}``.
+
+    Raises
+    ------
+    BadInputError
+        Anything else, or a non-finite entry.
+    """
+    if value is None:
+        return None
+    try:
+        if isinstance(value, dict):
+            flat = [*value["S"], *value["Z"]]
+        elif len(value) == 2:
+            flat = [*value[0], *value[1]]
+        else:
+            flat = list(value)
+        out = tuple(_finite(name, v) for v in flat)
+    except (KeyError, TypeError):
+        out = ()
+    if len(out) != 6:
+        raise BadInputError(f"{name} must be 6 finite numbers S1 S2 S3 Z1 Z2 Z3 (or (S0, Z0)), got {value!r}")
+    return out
+
+
 @dataclass(frozen=True)
 class Gains:
     """Controller gains (k1, k2, k3, k4) of (43).
@@ -74,7 +101,7 @@ class Gains:
         object.__setattr__(self, "k4", nonnegative("k4", self.k4))
 
     @classmethod
-    def from_sequence(cls, ks) -> "Gains":
+    def from_sequence(cls, ks) -> Gains:
         ks = list(ks)
         if len(ks) != 4:
             raise BadInputError(f"expected 4 gains k1 k2 k3 k4, got {len(ks)}")
@@ -113,9 +140,9 @@ class Disturbance:
             object.__setattr__(self, "L_dot", positive("L_dot", self.L_dot))
 
     @classmethod
-    def with_defaults(cls, L: float | None = None, L_dot: float | None = None) -> "Disturbance":
+    def with_defaults(cls, L: float | None = None, L_dot: float | None = None) -> Disturbance:
         """Fill missing values with the paper's and remember which were defaulted."""
-        d = []
+        d: list[str] = []
         if L is None:
             L, d = PAPER_L, d + ["L"]
         if L_dot is None:
@@ -123,7 +150,7 @@ class Disturbance:
         return cls(L=L, L_dot=L_dot, defaulted=tuple(d))
 
     def to_json(self) -> dict:
-        out = {"L": self.L, "L_dot": self.L_dot}
+        out: dict = {"L": self.L, "L_dot": self.L_dot}
         if self.defaulted:
             out["defaulted"] = list(self.defaulted)
         return out
