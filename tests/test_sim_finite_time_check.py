@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from gainsynth.certify import certify
+from gainsynth.pipeline import run_methods
 from gainsynth.errors import BadInputError
 from gainsynth.gains import Disturbance, Gains
 from gainsynth.simulation.crosscheck import FiniteTimeClaim, cross_check_finite_time
@@ -20,7 +20,7 @@ X0 = (0.5, 0.0, 0.0, 0.0, 0.3, 0.0)
 
 @pytest.fixture(scope="module")
 def evidence():
-    r = certify(GAINS, DIST, methods="finite-time", options={"x0": X0}).results["finite-time"]
+    r = run_methods(GAINS, DIST, methods="finite-time", options={"finite-time": {"x0": X0}}).results["finite-time"]
     assert r.certified
     return r.evidence
 
