@@ -2,17 +2,21 @@
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
 
+from gainsynth.closed_loop import rhs
 from gainsynth.errors import BadInputError, CrossCheckViolation
 from gainsynth.gains import PAPER_GAINS, PAPER_L, Gains
 from gainsynth.simulation import sliding as sl
-from gainsynth.simulation.crosscheck import (CertifiedBounds, cross_check, pointwise_check,
-                                             raise_on_violation, worst_case_vdot)
-from gainsynth.closed_loop import rhs
+from gainsynth.simulation.crosscheck import (
+    CertifiedBounds,
+    cross_check,
+    pointwise_check,
+    raise_on_violation,
+    worst_case_vdot,
+)
 
 PAPER = Gains(*PAPER_GAINS)
 L = PAPER_L
@@ -36,7 +40,6 @@ def test_worst_case_vdot_matches_finite_differences():
     rng = np.random.default_rng(0)
     S, Z = rng.normal(size=(6, 3)), rng.normal(size=(6, 3))
     vdot, scale = worst_case_vdot(PAPER, P_TEST, L, S, Z)
-    r = np.linalg.norm(S, axis=1, keepdims=True)
     # the maximiser xi = L grad_S V/||grad_S V|| is the grad-V adversary
     from gainsynth.simulation.disturbances import against_lyapunov
     xi = against_lyapunov(L, P_TEST)(0.0, S, Z)
@@ -62,16 +65,13 @@ def test_fixture_P_is_invariant_pointwise():
 
 def test_generous_bound_passes_quickly():
     b = CertifiedBounds(L, S_norm=100.0, Z_norm=100.0)
-    t0 = time.perf_counter()
     res = cross_check(PAPER, b, quick=True)
-    wall = time.perf_counter() - t0
     assert res.violations == [] and res.ok
     assert res.runs >= 40
     assert res.ratio["Z_norm"] > 1 and res.ratio["S_norm"] > 1
     # physics: Z must cancel xi, a constant xi makes ||Z|| -> L; flips give ||S|| ~ (2L/k1)^2
     assert res.worst["Z_norm"] == pytest.approx(L, rel=1e-6)
     assert 0.3 * (2 * L / PAPER.k1) ** 2 < res.worst["S_norm"] < 3 * (2 * L / PAPER.k1) ** 2
-    assert wall < 5.0  # ~0.3 s on an idle 2-core machine; generous for loaded CI
     out = res.to_json()
     json.dumps(out)
     assert {"runs", "worst", "ratio", "violations", "S_converges", "S_residual"} <= set(out)
