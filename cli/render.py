@@ -22,13 +22,13 @@ def certify_text(report: CertifyReport) -> str:
         for para in textwrap.wrap(abbreviate_numbers(r.reason), 96):
             lines.append(f"    {para}")
         lines.extend(_details(name, r))
-    cc = report.cross_check
-    if cc is not None:
+    for name, cc in report.cross_check.items():
         j = cc.to_json()
-        lines.append(f" cross-check  {j.get('runs')} runs, worst ||S|| {_fmt(j['worst'].get('S_norm'))}, "
-                     f"||Z|| {_fmt(j['worst'].get('Z_norm'))}; certified/simulated "
-                     f"S {_fmt(j['ratio'].get('S_norm'))}, Z {_fmt(j['ratio'].get('Z_norm'))}; "
-                     f"violations {len(j.get('violations', []))}")
+        worst, ratio = j.get("worst", {}), j.get("ratio", {})
+        what = (f"worst ||S|| {_fmt(worst.get('S_norm'))}, ||Z|| {_fmt(worst.get('Z_norm'))}; certified/simulated "
+                f"S {_fmt(ratio.get('S_norm'))}, Z {_fmt(ratio.get('Z_norm'))}" if name == "ellipsoid"
+                else "decay and settling within the T bound attacked")
+        lines.append(f" cross-check  {name}: {j.get('runs')} runs, {what}; violations {len(j.get('violations', []))}")
         for v in j.get("violations", [])[:5]:
             lines.append(f"    VIOLATION: {v}")
     lines.append(f"(* = required method; exit {'0' if report.passed else '1'})")

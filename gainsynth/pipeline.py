@@ -200,8 +200,9 @@ class CertifyReport:
         One result per method run, in run order.
     required : str
         The method whose verdict decides :attr:`passed`.
-    cross_check : CrossCheckResult or None
-        The adversarial simulation against the certified bounds, if it ran.
+    cross_check : dict of str to CrossCheckResult
+        The adversarial simulation against each certified claim (ellipsoid bounds, finite-time
+        T bound), by method; empty when it did not run or nothing was certified.
     options : dict
         The typed options each method actually received.
     """
@@ -210,7 +211,7 @@ class CertifyReport:
     disturbance: Disturbance
     results: dict[str, MethodResult]
     required: str
-    cross_check: Any = None
+    cross_check: dict = field(default_factory=dict)
     options: dict = field(default_factory=dict)
 
     @property
@@ -221,8 +222,7 @@ class CertifyReport:
     @property
     def violations(self) -> int:
         """Confirmed cross-check violations of a certified bound (0 if it did not run)."""
-        v = getattr(self.cross_check, "violations", None) if self.cross_check is not None else None
-        return len(v) if v else 0
+        return sum(len(cc.violations) for cc in self.cross_check.values())
 
     @property
     def passed(self) -> bool:
@@ -250,8 +250,8 @@ class CertifyReport:
                "tool": {"name": "gainsynth", "version": __version__}}
         if self.options:
             out["options"] = {json_key(n): options_json(o) for n, o in self.options.items()}
-        if self.cross_check is not None:
-            out["cross_check"] = self.cross_check.to_json()
+        if self.cross_check:
+            out["cross_check"] = {json_key(n): cc.to_json() for n, cc in self.cross_check.items()}
         return out
 
 
@@ -298,7 +298,7 @@ def run_methods(gains: Gains, disturbance: Disturbance, *, methods: Sequence[str
         add_floors(results["ellipsoid"], gains, disturbance)
     report = CertifyReport(gains, disturbance, results, require, options=typed)
     if cross_check:
-        report.cross_check = run_cross_check(gains, results)
+        report.cross_check = run_cross_check(gains, disturbance, results, typed)
     return report
 
 
@@ -369,10 +369,33 @@ def add_floors(result: MethodResult, gains: Gains, disturbance: Disturbance) -> 
         b["Z_over_floor"] = b["Z_norm"] / fZ
 
 
-def run_cross_check(gains: Gains, results: dict[str, MethodResult]):
-    """Quick adversarial simulation against every certified bound (or None)."""
+def run_cross_check(gains: Gains, disturbance: Disturbance, results: dict[str, MethodResult],
+                    options: Mapping[str, Any] | None = None) -> dict:
+    """Attack every certified claim by adversarial simulation (quick mode).
+
+    Parameters
+    ----------
+    gains, disturbance
+    results : dict of str to MethodResult
+    options : dict of str to the methods' typed options, optional
+        The finite-time method's ``x0`` makes its T bound from that state part of the claim.
+
+    Returns
+    -------
+    dict of str to CrossCheckResult
+        One entry per certified claim attacked: ``ellipsoid`` (ultimate bounds, invariance,
+        decay), ``finite-time`` (decay, settling within the T bound).
+    """
+    out: dict = {}
     cert = results.get("ellipsoid")
-    if cert is None or not cert.certified or cert.certificate is None:
-        return None
-    from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
-    return cross_check(gains, CertifiedBounds(**cert.certificate.bounds_for_crosscheck()), quick=True)
+    if cert is not None and cert.certified and cert.certificate is not None:
+        from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
+        out["ellipsoid"] = cross_check(gains, CertifiedBounds(**cert.certificate.bounds_for_crosscheck()),
+                                       quick=True)
+    ft = results.get("finite-time")
+    if ft is not None and ft.certified and disturbance.L_dot is not None:
+        from gainsynth.simulation.crosscheck import FiniteTimeClaim, cross_check_finite_time
+        x0 = getattr((options or {}).get("finite-time"), "x0", None)
+        claim = FiniteTimeClaim.from_evidence(ft.evidence, L=disturbance.L, L_dot=disturbance.L_dot, x0=x0)
+        out["finite-time"] = cross_check_finite_time(gains, claim, quick=True)
+    return out

@@ -15,8 +15,8 @@ def paper_report():
 
 
 def test_paper_certificate_survives_the_quick_cross_check(paper_report):
-    cc = paper_report.cross_check
-    assert cc is not None and cc.violations == []
+    cc = paper_report.cross_check["ellipsoid"]
+    assert cc.violations == []
     j = cc.to_json()
     # tightness: certified / worst simulated steady value, both at least 1 (sound) and close
     assert 1.0 <= j["ratio"]["S_norm"] <= 1.25
@@ -43,6 +43,31 @@ def test_cli_reports_cross_check_json(run_cli):
     import json
     code, out, _ = run_cli("certify", "--k", 30, 1, 0.5, 0.001, "--json", "-m", "ellipsoid")
     d = json.loads(out)
-    cc = d["cross_check"]
+    cc = d["cross_check"]["ellipsoid"]
     assert code == 0 and cc["violations"] == [] and cc["runs"] > 50
     assert set(cc["worst"]) >= {"S_norm", "Z_norm"} and set(cc["ratio"]) >= {"S_norm", "Z_norm"}
+
+
+def test_certified_finite_time_claim_is_attacked_too(run_cli):
+    import json
+    code, out, _ = run_cli("certify", "--k", 30, 1, 5, 0.001, "--json", "-m", "finite-time",
+                           "--x0", 0.5, 0, 0, 0, 0, 0)
+    d = json.loads(out)
+    assert code == 0 and d["methods"]["finite_time"]["verdict"] == "certified"
+    cc = d["cross_check"]["finite_time"]
+    assert cc["violations"] == [] and cc["runs"] > 0
+
+
+def test_a_finite_time_violation_fails_the_report(monkeypatch):
+    """A certified claim that the simulation contradicts must make the report fail."""
+    from gainsynth import pipeline
+    from gainsynth.simulation import crosscheck
+    real = crosscheck.cross_check_finite_time
+
+    def shrunk(gains, claim, **kw):
+        return real(gains, dataclasses.replace(claim, T_bound_per_unit_zeta0=claim.T_bound_per_unit_zeta0 / 50,
+                                               eps=claim.eps * 30), **kw)
+    monkeypatch.setattr(crosscheck, "cross_check_finite_time", shrunk)
+    rep = pipeline.run_methods(Gains(30, 1, 5, 0.001), Disturbance.with_defaults(), methods="finite-time",
+                               cross_check=True)
+    assert rep["finite-time"].certified and rep.violations > 0 and not rep.passed

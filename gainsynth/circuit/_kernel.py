@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from gainsynth._jit import njit
+from gainsynth import closed_loop as _closed_loop
 from gainsynth.circuit import surfaces as _surfaces
 
 __all__ = ["integrate_circuit", "warm_up", "ACTIVATION_CODES", "INTEGRATOR_CODES", "REFERENCE_CODES"]
@@ -32,6 +33,10 @@ INTEGRATOR_CODES = {"reset": 0, "carry": 1, "free-running": 2}
 REFERENCE_CODES = {"absolute": 0, "previous": 1, "start": 2}
 
 
+#: The super-twisting terms of (43)/(44): S' = -k1 S/||S||^(1/2) - k2 S + Z + xi and
+#: Z' = -k3 S/||S|| - k4 S, the one definition shared with the simulator (closed_loop.rhs3).
+#: With xi = 0, its S-part is the controller's feedback -k1 S/||S||^(1/2) - k2 S + Z.
+_sta_terms = njit(_closed_loop.rhs3)
 _log_term = njit(_surfaces.log_term)
 _log_term_slope = njit(_surfaces.log_term_slope)
 _hopf_terms = njit(_surfaces.hopf_terms)
@@ -139,13 +144,8 @@ def _integrate(kinds, params, ref_rule, refs_in, offsets, t0s, t1s, nsteps,
             tau = t - t0 if time_from_segment[m] else t
             ex, ey, ez = px - rx, py - ry, pz - rz
             S0, S1, S2, a0, a1, a2 = _surface_eval_impl(kinds[m], params[m], ex, ey, ez, vx, vy, vz, tau)
-            norm = math.sqrt(S0 * S0 + S1 * S1 + S2 * S2)
-            if norm > 0.0:
-                root_gain = k1 / math.sqrt(norm)
-                unit_gain = k3 / norm
-            else:
-                root_gain = 0.0
-                unit_gain = 0.0
+            f0, f1, f2, dz0, dz1, dz2 = _sta_terms(k1, k2, k3, k4, S0, S1, S2, Z[m, 0], Z[m, 1], Z[m, 2],
+                                                  0.0, 0.0, 0.0)
             if activation_code == 0:
                 if not use_recurrence or fade < 1e-250:  # exact value where the product underflows
                     fade = math.exp(-activation_n * (t1 - t))
@@ -154,9 +154,9 @@ def _integrate(kinds, params, ref_rule, refs_in, offsets, t0s, t1s, nsteps,
                     fade *= fade_growth
             else:
                 weight = 1.0
-            u0 = weight * (-a0 - root_gain * S0 - k2 * S0 + Z[m, 0])
-            u1 = weight * (-a1 - root_gain * S1 - k2 * S1 + Z[m, 1])
-            u2 = weight * (-a2 - root_gain * S2 - k2 * S2 + Z[m, 2])
+            u0 = weight * (-a0 + f0)
+            u1 = weight * (-a1 + f1)
+            u2 = weight * (-a2 + f2)
             out_t[k] = t
             out_seg[k] = m
             out_p[k, 0], out_p[k, 1], out_p[k, 2] = px, py, pz
@@ -165,9 +165,9 @@ def _integrate(kinds, params, ref_rule, refs_in, offsets, t0s, t1s, nsteps,
             out_s[k, 0], out_s[k, 1], out_s[k, 2] = S0, S1, S2
             out_u[k, 0], out_u[k, 1], out_u[k, 2] = u0, u1, u2
             out_z[k, 0], out_z[k, 1], out_z[k, 2] = Z[m, 0], Z[m, 1], Z[m, 2]
-            Z[m, 0] += h * (-unit_gain * S0 - k4 * S0)
-            Z[m, 1] += h * (-unit_gain * S1 - k4 * S1)
-            Z[m, 2] += h * (-unit_gain * S2 - k4 * S2)
+            Z[m, 0] += h * dz0
+            Z[m, 1] += h * dz1
+            Z[m, 2] += h * dz2
             if integrator_mode == 2:  # every other controller integrates its own surface
                 for j in range(nseg):
                     if j == m or not known[j]:
@@ -176,11 +176,11 @@ def _integrate(kinds, params, ref_rule, refs_in, offsets, t0s, t1s, nsteps,
                     T0, T1, T2, _, _, _ = _surface_eval_impl(kinds[j], params[j], px - refs_out[j, 0],
                                                        py - refs_out[j, 1], pz - refs_out[j, 2],
                                                        vx, vy, vz, tau_j)
-                    norm_j = math.sqrt(T0 * T0 + T1 * T1 + T2 * T2)
-                    unit_j = k3 / norm_j if norm_j > 0.0 else 0.0
-                    Z[j, 0] += h * (-unit_j * T0 - k4 * T0)
-                    Z[j, 1] += h * (-unit_j * T1 - k4 * T1)
-                    Z[j, 2] += h * (-unit_j * T2 - k4 * T2)
+                    _, _, _, dzj0, dzj1, dzj2 = _sta_terms(k1, k2, k3, k4, T0, T1, T2, 0.0, 0.0, 0.0,
+                                                           0.0, 0.0, 0.0)
+                    Z[j, 0] += h * dzj0
+                    Z[j, 1] += h * dzj1
+                    Z[j, 2] += h * dzj2
             tm = t + 0.5 * h
             xi0 = d_amp[0] * math.sin(d_omega[0] * tm + d_phase[0]) if d_amp[0] != 0.0 else 0.0
             if same_wave_1:  # the paper's disturbance is the same sine on every axis
@@ -207,8 +207,7 @@ def _integrate(kinds, params, ref_rule, refs_in, offsets, t0s, t1s, nsteps,
     tau = t - t0s[m] if time_from_segment[m] else t
     ex, ey, ez = px - refs_out[m, 0], py - refs_out[m, 1], pz - refs_out[m, 2]
     S0, S1, S2, a0, a1, a2 = _surface_eval_impl(kinds[m], params[m], ex, ey, ez, vx, vy, vz, tau)
-    norm = math.sqrt(S0 * S0 + S1 * S1 + S2 * S2)
-    root_gain = k1 / math.sqrt(norm) if norm > 0.0 else 0.0
+    f0, f1, f2, _, _, _ = _sta_terms(k1, k2, k3, k4, S0, S1, S2, Z[m, 0], Z[m, 1], Z[m, 2], 0.0, 0.0, 0.0)
     weight = 0.0 if activation_code == 0 else 1.0
     out_t[k] = t
     out_seg[k] = m
@@ -216,9 +215,9 @@ def _integrate(kinds, params, ref_rule, refs_in, offsets, t0s, t1s, nsteps,
     out_v[k, 0], out_v[k, 1], out_v[k, 2] = vx, vy, vz
     out_e[k, 0], out_e[k, 1], out_e[k, 2] = ex, ey, ez
     out_s[k, 0], out_s[k, 1], out_s[k, 2] = S0, S1, S2
-    out_u[k, 0] = weight * (-a0 - root_gain * S0 - k2 * S0 + Z[m, 0])
-    out_u[k, 1] = weight * (-a1 - root_gain * S1 - k2 * S1 + Z[m, 1])
-    out_u[k, 2] = weight * (-a2 - root_gain * S2 - k2 * S2 + Z[m, 2])
+    out_u[k, 0] = weight * (-a0 + f0)
+    out_u[k, 1] = weight * (-a1 + f1)
+    out_u[k, 2] = weight * (-a2 + f2)
     out_z[k, 0], out_z[k, 1], out_z[k, 2] = Z[m, 0], Z[m, 1], Z[m, 2]
 
 
