@@ -1,0 +1,78 @@
+"""Architecture rules, checked on the source: no import cycles, numba only through _jit."""
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for base, pkg in ((ROOT / "gainsynth", "gainsynth"), (ROOT / "cli", "gainsynth.cli")):
+        for p in base.rglob("*.py"):
+            parts = list(p.relative_to(base).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            out[".".join([pkg, *parts])] = p
+    return out
+
+
+MODULES = _modules()
+
+
+def _imports(name: str, path: Path) -> set[str]:
+    """gainsynth modules imported anywhere in the file (inside functions too)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    pkg = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(pkg.split(".")[: len(pkg.split(".")) - node.level + 1] + ([base] if base else []))
+            names = [base] + [f"{base}.{a.name}" for a in node.names]
+        else:
+            continue
+        found |= {n for n in names if n in MODULES}
+    return found - {name}
+
+
+def test_no_import_cycles_between_modules():
+    """Package __init__ files only re-export, so edges into a package's own __init__ are skipped."""
+    graph = {n: {m for m in _imports(n, p) if not n.startswith(m + ".")} for n, p in MODULES.items()}
+    state: dict[str, int] = {}
+
+    def visit(n, path):
+        if state.get(n) == 1:
+            raise AssertionError("import cycle: " + " -> ".join(path + [n]))
+        if state.get(n) == 2:
+            return
+        state[n] = 1
+        for m in sorted(graph[n]):
+            visit(m, path + [n])
+        state[n] = 2
+
+    for n in sorted(graph):
+        visit(n, [])
+
+
+def test_numba_is_compiled_only_through_gainsynth_jit():
+    offenders = []
+    for name, path in MODULES.items():
+        if name == "gainsynth._jit":
+            continue
+        text = path.read_text(encoding="utf-8")
+        for needle in ("numba.njit", "from numba import njit", "@jit(", "numba.jit("):
+            if needle in text:
+                offenders.append(f"{path.relative_to(ROOT)}: {needle}")
+    assert offenders == []
+
+
+def test_verification_imports_no_solver():
+    """The exact re-checks (and certificate files) never import a solver, even lazily."""
+    for name in ("gainsynth.verify", "gainsynth.certfile"):
+        tree = ast.parse(MODULES[name].read_text(encoding="utf-8"))
+        mods = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        mods |= {n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+        assert not {m.split(".")[0] for m in mods} & {"cvxpy", "clarabel", "scs"}, name
