@@ -3,19 +3,25 @@
 Every call sets the solver's options explicitly and maps the raw status to
 one of :class:`SolveStatus`.  ``optimal_inaccurate`` and solver errors are
 never treated as solved: families report them as ``unknown``.
+
+CVXPY is imported on the first :func:`solve` only (importing it costs about a second and
+no default ``certify`` path needs it: the ellipsoid and finite-time families call Clarabel
+on compiled conic data).
 """
 from __future__ import annotations
 
 import enum
 import time
 from dataclasses import dataclass, field
-
-import cvxpy as cp
+from typing import TYPE_CHECKING
 
 from gainsynth.errors import BadInputError
 
+if TYPE_CHECKING:  # pragma: no cover
+    import cvxpy as cp
 
-class SolveStatus(str, enum.Enum):
+
+class SolveStatus(str, enum.Enum):  # noqa: UP042 - StrEnum would change str(status), which reports print
     SOLVED = "solved"            # solver claims optimal; still to be verified
     INFEASIBLE = "infeasible"    # solver claims infeasible; needs a checked certificate
     INACCURATE = "inaccurate"    # optimal_inaccurate / infeasible_inaccurate
@@ -23,16 +29,17 @@ class SolveStatus(str, enum.Enum):
     ERROR = "error"              # solver raised / no status
 
 
-#: CVXPY status -> gainsynth status.
+#: CVXPY status -> gainsynth status.  The keys are the values of ``cvxpy.OPTIMAL`` etc.
+#: (plain strings, spelled out so this module imports without CVXPY; a test compares them).
 STATUS_MAP = {
-    cp.OPTIMAL: SolveStatus.SOLVED,
-    cp.OPTIMAL_INACCURATE: SolveStatus.INACCURATE,
-    cp.INFEASIBLE: SolveStatus.INFEASIBLE,
-    cp.INFEASIBLE_INACCURATE: SolveStatus.INACCURATE,
-    cp.UNBOUNDED: SolveStatus.UNBOUNDED,
-    cp.UNBOUNDED_INACCURATE: SolveStatus.INACCURATE,
-    cp.USER_LIMIT: SolveStatus.INACCURATE,
-    cp.SOLVER_ERROR: SolveStatus.ERROR,
+    "optimal": SolveStatus.SOLVED,
+    "optimal_inaccurate": SolveStatus.INACCURATE,
+    "infeasible": SolveStatus.INFEASIBLE,
+    "infeasible_inaccurate": SolveStatus.INACCURATE,
+    "unbounded": SolveStatus.UNBOUNDED,
+    "unbounded_inaccurate": SolveStatus.INACCURATE,
+    "user_limit": SolveStatus.INACCURATE,
+    "solver_error": SolveStatus.ERROR,
 }
 
 #: Options passed on every call (tight by default; SCS defaults are what the trap uses).
@@ -72,6 +79,8 @@ def solver_options(solver: str, **overrides) -> dict:
 
 def solve(problem: cp.Problem, solver: str = "CLARABEL", **overrides) -> SolveOutcome:
     """Solve ``problem`` with explicit options; never raise on solver failure."""
+    import cvxpy as cp
+
     name = solver.upper()
     opts = solver_options(name, **overrides)
     t0 = time.perf_counter()

@@ -31,7 +31,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse as sps
 
 from gainsynth._paths import cache_dir
 
@@ -143,7 +142,7 @@ def _source_digest() -> str:
 _SOURCE_DIGEST = _source_digest()
 
 
-def _cache_load(key: str):
+def _cache_load(key: str, names: tuple = BLOCKS):
     d = cache_dir()
     if d is None:
         return None
@@ -152,25 +151,188 @@ def _cache_load(key: str):
         with np.load(f, allow_pickle=False) as z:
             out = []
             for part in ("C0", "Cm", "G0", "Gm"):
-                out.append({n: z[f"{part}:{n}"] for n in BLOCKS})
+                out.append({n: z[f"{part}:{n}"] for n in names})
             return tuple(out)
     except (OSError, KeyError, ValueError, EOFError):
         return None
 
 
-def _cache_save(key: str, parts) -> None:
+def _cache_save(key: str, parts, names: tuple = BLOCKS) -> None:
     d = cache_dir()
     if d is None:
         return
     try:
         d.mkdir(parents=True, exist_ok=True)
         arrays = {f"{name}:{n}": part[n] for name, part in zip(("C0", "Cm", "G0", "Gm"), parts)
-                  for n in BLOCKS}
+                  for n in names}
         tmp = d / f".conic-{key}.{os.getpid()}.tmp.npz"
         np.savez(tmp, **arrays)
         os.replace(tmp, d / f"conic-{key}.npz")     # atomic: concurrent workers are fine
     except OSError:
         pass
+
+
+# ---- the shared machinery: bilinear block models, svec rows, one Clarabel call ----------
+def extract_bilinear(eval_fn, names: tuple, n_theta: int, nv: int) -> tuple:
+    """Coefficient tensors of blocks bilinear in (theta, v), from the block builder itself.
+
+    ``eval_fn(theta, v)`` -> {name: float matrix}.  Returns (C0, Cm, G0, Gm), dicts by block
+    name, with ``block = C0 + sum_m theta_m Cm[m] + sum_i v_i (G0[i] + sum_m theta_m Gm[m, i])``.
+    Raises AssertionError if the model does not reproduce the builder at a random point.
+    """
+    z_t, z_v = np.zeros(n_theta), np.zeros(nv)
+    f00 = eval_fn(z_t, z_v)
+    fm0 = [eval_fn(np.eye(n_theta)[m], z_v) for m in range(n_theta)]
+    f0i = [eval_fn(z_t, np.eye(nv)[i]) for i in range(nv)]
+    fmi = [[eval_fn(np.eye(n_theta)[m], np.eye(nv)[i]) for i in range(nv)] for m in range(n_theta)]
+    C0, Cm, G0, Gm = {}, {}, {}, {}
+    for n in names:
+        C0[n] = f00[n]
+        Cm[n] = np.stack([fm0[m][n] - f00[n] for m in range(n_theta)])
+        G0[n] = np.stack([f0i[i][n] - f00[n] for i in range(nv)])
+        gm = np.zeros((n_theta, nv) + f00[n].shape)
+        for m in range(n_theta):
+            for i in range(nv):
+                gm[m, i] = fmi[m][i][n] - fm0[m][n] - G0[n][i]
+        Gm[n] = gm
+    parts = (C0, Cm, G0, Gm)
+    if not bilinear_consistent(eval_fn, parts, names, n_theta, nv):
+        raise AssertionError("a block is not bilinear in (theta, v)")
+    return parts
+
+
+def bilinear_coeffs(parts, n, theta) -> tuple:
+    """(C, G) with block ``n`` = C + sum_i v_i G[i] at theta."""
+    C0, Cm, G0, Gm = parts
+    C = C0[n] + np.tensordot(theta, Cm[n], axes=1)
+    G = G0[n] + np.tensordot(theta, Gm[n], axes=1)
+    return C, G
+
+
+def bilinear_consistent(eval_fn, parts, names: tuple, n_theta: int, nv: int) -> bool:
+    """The model reproduces the builder at a (fixed-seed) random point."""
+    rng = np.random.default_rng(12345)
+    th, v = rng.normal(size=n_theta), rng.normal(size=nv)
+    ref = eval_fn(th, v)
+    try:
+        for n in names:
+            C, G = bilinear_coeffs(parts, n, th)
+            if not np.allclose(C + np.tensordot(v, G, axes=1), ref[n], rtol=1e-9, atol=1e-9):
+                return False
+        return True
+    except (KeyError, ValueError, TypeError):
+        return False
+
+
+def compile_bilinear(eval_fn, names: tuple, n_theta: int, nv: int, key: str) -> tuple:
+    """:func:`extract_bilinear`, through the on-disk cache (a cached model is used only if it
+    reproduces the builder at a random point; otherwise it is recompiled and rewritten)."""
+    cached = _cache_load(key, names)
+    if cached is not None and bilinear_consistent(eval_fn, cached, names, n_theta, nv):
+        return cached
+    parts = extract_bilinear(eval_fn, names, n_theta, nv)
+    _cache_save(key, parts, names)
+    return parts
+
+
+def model_key(*items) -> str:
+    """Cache key of a compiled model: the source digest and everything the model depends on."""
+    h = hashlib.sha256(_SOURCE_DIGEST.encode())
+    h.update(repr((*items, np.__version__)).encode())
+    return h.hexdigest()[:32]
+
+
+class SvecRows:
+    """Row map of one PSD cone ``-M[keep, keep] (scaled)`` in Clarabel's PSDTriangle order.
+
+    Precomputed once: the (i, j) index arrays and sqrt2 scales, so a solve forms the rows by
+    numpy fancy indexing instead of a Python loop."""
+
+    def __init__(self, keep: tuple):
+        idx = svec_index(len(keep))
+        self.m = len(keep)
+        self.gi = np.array([keep[i] for i, _, _ in idx], dtype=np.intp)
+        self.gj = np.array([keep[j] for _, j, _ in idx], dtype=np.intp)
+        self.sc = np.array([sc for _, _, sc in idx])
+        self.diag = np.array([r for r, (i, j, _) in enumerate(idx) if i == j], dtype=np.intp)
+
+    def neg_block(self, C, G, dscale=None) -> tuple:
+        """(A, b) with s = b - A v = svec(-(C + sum_i v_i G_i)) restricted to ``keep``."""
+        sc = self.sc if dscale is None else self.sc * np.asarray(dscale)[self.gi] * np.asarray(dscale)[self.gj]
+        A = G[:, self.gi, self.gj].T * sc[:, None]
+        b = -sc * C[self.gi, self.gj]
+        return A, b
+
+
+class _CSC:
+    """The three arrays of a CSC matrix, in the form Clarabel's Python binding reads.
+
+    (Duck-typed so the solve path does not import scipy.sparse; see :func:`clarabel_solve`.)"""
+
+    has_canonical_format = True
+    has_sorted_indices = True
+
+    def __init__(self, shape, data, indices, indptr):
+        self.shape = shape
+        self.data = np.ascontiguousarray(data, dtype=float)
+        self.indices = np.ascontiguousarray(indices, dtype=np.int64)
+        self.indptr = np.ascontiguousarray(indptr, dtype=np.int64)
+        self.nnz = len(self.data)
+
+    @classmethod
+    def from_dense(cls, A: np.ndarray) -> _CSC:
+        At = A.T
+        mask = At != 0
+        rows = np.nonzero(mask)[1]
+        indptr = np.concatenate(([0], np.cumsum(mask.sum(axis=1))))
+        return cls(A.shape, At[mask], rows, indptr)
+
+    @classmethod
+    def zeros(cls, n: int) -> _CSC:
+        return cls((n, n), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(n + 1, dtype=np.int64))
+
+    def to_scipy(self):
+        import scipy.sparse as sps
+        return sps.csc_matrix((self.data, self.indices, self.indptr), shape=self.shape)
+
+
+_SETTINGS_CACHE: dict = {}
+
+
+def clarabel_settings(options: dict):
+    """A Clarabel settings object with ``options`` applied (one object per distinct option set)."""
+    import clarabel
+    key = tuple(sorted(options.items()))
+    st = _SETTINGS_CACHE.get(key)
+    if st is None:
+        st = clarabel.DefaultSettings()
+        for k, val in options.items():
+            setattr(st, k, val)
+        _SETTINGS_CACHE[key] = st
+    return st
+
+
+def clarabel_solve(q, A: np.ndarray, b, cones, options: dict | None = None):
+    """One Clarabel solve of  min q'x  s.t.  b - A x in cones  (dense A, P = 0).
+
+    Returns ``(solution or None, status string, seconds)``; never raises on a solver failure.
+    The status string is Clarabel's (``Solved``, ``PrimalInfeasible``, ``MaxIterations`` ...)
+    or ``error: <message>``."""
+    import clarabel
+    st = clarabel_settings(dict(CLARABEL_OPTIONS, **(options or {})))
+    n = A.shape[1]
+    Asp = _CSC.from_dense(A)
+    P0 = _CSC.zeros(n)
+    t0 = time.perf_counter()
+    try:
+        try:
+            solver = clarabel.DefaultSolver(P0, q, Asp, b, cones, st)
+        except (AttributeError, TypeError):     # a binding that wants scipy's own type
+            solver = clarabel.DefaultSolver(P0.to_scipy(), q, Asp.to_scipy(), b, cones, st)
+        sol = solver.solve()
+    except Exception as exc:  # pragma: no cover - solver glue failure
+        return None, f"error: {exc}", time.perf_counter() - t0
+    return sol, str(sol.status), time.perf_counter() - t0
 
 
 class ConicEllipsoidSDP:
@@ -215,59 +377,23 @@ class ConicEllipsoidSDP:
         (the same check a fresh compile must pass), so a stale or corrupt cache file is
         recompiled, never trusted.  Certificates are re-checked independently anyway.
         """
-        cached = _cache_load(self._cache_key())
-        if cached is not None:
-            self.C0, self.Cm, self.G0, self.Gm = cached
-            if self._model_consistent():
-                self._layout()
-                return
-        self._compile_fresh()
-        _cache_save(self._cache_key(), (self.C0, self.Cm, self.G0, self.Gm))
+        parts = compile_bilinear(self._eval, BLOCKS, N_THETA, self.nv, self._cache_key())
+        self.C0, self.Cm, self.G0, self.Gm = parts
+        self._layout()
 
     def _cache_key(self) -> str:
-        h = hashlib.sha256(_SOURCE_DIGEST.encode())
-        h.update(repr((self.dz, self.form, self.which, N_THETA, self.nv, np.__version__)).encode())
-        return h.hexdigest()[:32]
+        return model_key(self.dz, self.form, self.which, N_THETA, self.nv)
 
     def _model_consistent(self) -> bool:
-        rng = np.random.default_rng(12345)
-        th, v = rng.normal(size=N_THETA), rng.normal(size=self.nv)
-        ref = self._eval(th, v)
-        try:
-            return all(np.allclose(self._block_model(n, th, v), ref[n], rtol=1e-9, atol=1e-9)
-                       for n in BLOCKS)
-        except (KeyError, ValueError, TypeError):
-            return False
+        return bilinear_consistent(self._eval, (self.C0, self.Cm, self.G0, self.Gm), BLOCKS, N_THETA, self.nv)
 
     def _compile_fresh(self):
-        nv, nt = self.nv, N_THETA
-        z_t, z_v = np.zeros(nt), np.zeros(nv)
-        f00 = self._eval(z_t, z_v)
-        fm0 = [self._eval(np.eye(nt)[m], z_v) for m in range(nt)]
-        f0i = [self._eval(z_t, np.eye(nv)[i]) for i in range(nv)]
-        # bilinear part: only theta_m * v_i with both non-trivially present
-        C0, Cm, G0, Gm = {}, {}, {}, {}
-        for n in BLOCKS:
-            C0[n] = f00[n]
-            Cm[n] = np.stack([fm0[m][n] - f00[n] for m in range(nt)])
-            G0[n] = np.stack([f0i[i][n] - f00[n] for i in range(nv)])
-            gm = np.zeros((nt, nv) + f00[n].shape)
-            for m in range(nt):
-                th = np.eye(nt)[m]
-                for i in range(nv):
-                    gm[m, i] = self._eval(th, np.eye(nv)[i])[n] - fm0[m][n] - G0[n][i]
-            Gm[n] = gm
-        self.C0, self.Cm, self.G0, self.Gm = C0, Cm, G0, Gm
-        # consistency check of the bilinear model at a random point
-        if not self._model_consistent():
-            raise AssertionError("a block is not bilinear in (theta, v)")
+        self.C0, self.Cm, self.G0, self.Gm = extract_bilinear(self._eval, BLOCKS, N_THETA, self.nv)
         self._layout()
 
     def _block_coeffs(self, n, theta):
         """(C, G) with block = C + sum_i v_i G[i] at theta."""
-        C = self.C0[n] + np.tensordot(theta, self.Cm[n], axes=1)
-        G = self.G0[n] + np.tensordot(theta, self.Gm[n], axes=1)
-        return C, G
+        return bilinear_coeffs((self.C0, self.Cm, self.G0, self.Gm), n, theta)
 
     def _block_model(self, n, theta, v):
         C, G = self._block_coeffs(n, theta)
@@ -310,6 +436,36 @@ class ConicEllipsoidSDP:
         self.lin_rows.append(row([(self.i_lam, 1.0)], 1.0))
         self.A_lin = np.array([r[0] for r in self.lin_rows])
         self.b_lin = np.array([r[1] for r in self.lin_rows])
+        self.svec = {n: SvecRows(self.keep[n]) for n in BLOCKS if self.keep[n]}
+        self._fixed_rows = self._fixed_psd_rows()
+
+    def _fixed_psd_rows(self) -> tuple:
+        """theta-independent rows: Pt (reduced) - lam I >= 0 and the Schur block of the level."""
+        nv = self.nv
+        pk = self.p_keep
+        idx = svec_index(len(pk))
+        # Pt (reduced) - lam I >= 0:  s = Pt - lam I = b - A v with A = -svec(E) + lam
+        Ap = np.zeros((len(idx), nv))
+        bp = np.zeros(len(idx))
+        p_diag = []
+        for r, (ii, jj, sc) in enumerate(idx):
+            Ap[r, self._p_var(pk[ii], pk[jj])] = -sc
+            if ii == jj:
+                p_diag.append(r)
+        # Schur: [[t, e^T], [e, Pt_red]] >= 0
+        w = pk.index(self.which)
+        m = len(pk) + 1
+        idx = svec_index(m)
+        As = np.zeros((len(idx), nv))
+        bs = np.zeros(len(idx))
+        for r, (ii, jj, sc) in enumerate(idx):
+            if ii == 0 and jj == 0:
+                As[r, self.i_t] = -1.0
+            elif ii == 0:
+                bs[r] = sc * (1.0 if jj - 1 == w else 0.0)
+            else:
+                As[r, self._p_var(pk[ii - 1], pk[jj - 1])] = -sc
+        return Ap, bp, np.array(p_diag, dtype=np.intp), As, bs, m
 
     def equality_rows(self, theta, coeffs=None):
         """(A_eq, b_eq) with A_eq v = b_eq: structural zeros of the form at theta."""
@@ -322,72 +478,62 @@ class ConicEllipsoidSDP:
         k4 = theta[2]
         if self.form.name in ("energy", "2-state"):
             dz = self.dz
-            a = np.zeros(self.nv); a[self.i_P + 4] = 1.0           # p23 = 0
-            rows.append(a); rhs.append(0.0)
+            a = np.zeros(self.nv)
+            a[self.i_P + 4] = 1.0  # p23 = 0
+            rows.append(a)
+            rhs.append(0.0)
             # p22 = kappa4 p33 in normalised units: Pt22/dz2^2 = kappa4 Pt33/dz3^2
-            a = np.zeros(self.nv); a[self.i_P + 3] = 1.0; a[self.i_P + 5] = -k4 * dz[1] ** 2 / dz[2] ** 2
-            rows.append(a); rhs.append(0.0)
+            a = np.zeros(self.nv)
+            a[self.i_P + 3] = 1.0
+            a[self.i_P + 5] = -k4 * dz[1] ** 2 / dz[2] ** 2
+            rows.append(a)
+            rhs.append(0.0)
             if 1 in self.form.p_zero:
-                a = np.zeros(self.nv); a[self.i_P + 1] = 1.0        # p12 = 0 (2-state)
-                rows.append(a); rhs.append(0.0)
+                a = np.zeros(self.nv)
+                a[self.i_P + 1] = 1.0  # p12 = 0 (2-state)
+                rows.append(a)
+                rhs.append(0.0)
         A = np.array(rows).reshape(-1, self.nv)
         b = np.array(rhs)
         return independent_rows(A, b)
 
     def assemble(self, theta, *, lam_fixed=None, level=None, weights=None, bscale=None):
         """Clarabel data (P=0, q, A, b, cones) at theta, one objective mode."""
+        import clarabel
         nv = self.nv
         A_rows, b_rows, cones = [], [], []
-        import clarabel
         coeffs = {n: self._block_coeffs(n, theta) for n in BLOCKS}
-        Aeq, beq = self.equality_rows(theta, coeffs)
-        if Aeq.shape[0]:
-            A_rows.append(Aeq); b_rows.append(beq); cones.append(clarabel.ZeroConeT(Aeq.shape[0]))
-        A_rows.append(self.A_lin); b_rows.append(self.b_lin)
+        if self.eq_entries or self.form.name in ("energy", "2-state"):
+            Aeq, beq = self.equality_rows(theta, coeffs)
+            if Aeq.shape[0]:
+                A_rows.append(Aeq)
+                b_rows.append(beq)
+                cones.append(clarabel.ZeroConeT(Aeq.shape[0]))
+        A_rows.append(self.A_lin)
+        b_rows.append(self.b_lin)
         cones.append(clarabel.NonnegativeConeT(self.A_lin.shape[0]))
         # alpha2 = 0 is a parameter of the energy form, nothing to add here
         wts = weights or {}
         for n in BLOCKS:
-            keep = self.keep[n]
-            if not keep:
+            sv = self.svec.get(n)
+            if sv is None:
                 continue
             C, G = coeffs[n]
-            m = len(keep)
-            idx = svec_index(m)
             # s = -M_keep - lam I = b - A v:  b = -svec(C), A = svec(G) (+ e_ii for lam)
-            Ab = np.zeros((len(idx), nv)); bb = np.zeros(len(idx))
-            dsc = (bscale or {}).get(n)
-            for r, (ii, jj, sc) in enumerate(idx):
-                gi, gj = keep[ii], keep[jj]
-                if dsc is not None:
-                    sc = sc * dsc[gi] * dsc[gj]
-                Ab[r, :] = sc * G[:, gi, gj]
-                bb[r] = -sc * C[gi, gj]
-                if ii == jj:
-                    Ab[r, self.i_lam] += wts.get(n, 1.0)
-            A_rows.append(Ab); b_rows.append(bb); cones.append(clarabel.PSDTriangleConeT(m))
-        # Pt (reduced) - lam I >= 0:  s = Pt - lam I = b - A v with A = -svec(E) + lam
-        pk = self.p_keep
-        idx = svec_index(len(pk))
-        Ab = np.zeros((len(idx), nv)); bb = np.zeros(len(idx))
-        for r, (ii, jj, sc) in enumerate(idx):
-            Ab[r, self._p_var(pk[ii], pk[jj])] = -sc
-            if ii == jj:
-                Ab[r, self.i_lam] = wts.get("P", 1.0)
-        A_rows.append(Ab); b_rows.append(bb); cones.append(clarabel.PSDTriangleConeT(len(pk)))
-        # Schur: [[t, e^T], [e, Pt_red]] >= 0
-        w = pk.index(self.which)
-        m = len(pk) + 1
-        idx = svec_index(m)
-        Ab = np.zeros((len(idx), nv)); bb = np.zeros(len(idx))
-        for r, (ii, jj, sc) in enumerate(idx):
-            if ii == 0 and jj == 0:
-                Ab[r, self.i_t] = -1.0
-            elif ii == 0:
-                bb[r] = sc * (1.0 if jj - 1 == w else 0.0)
-            else:
-                Ab[r, self._p_var(pk[ii - 1], pk[jj - 1])] = -sc
-        A_rows.append(Ab); b_rows.append(bb); cones.append(clarabel.PSDTriangleConeT(m))
+            Ab, bb = sv.neg_block(C, G, (bscale or {}).get(n))
+            Ab[sv.diag, self.i_lam] += wts.get(n, 1.0)
+            A_rows.append(Ab)
+            b_rows.append(bb)
+            cones.append(clarabel.PSDTriangleConeT(sv.m))
+        Ap, bp, p_diag, As, bs, m = self._fixed_rows
+        Ap = Ap.copy()
+        Ap[p_diag, self.i_lam] = wts.get("P", 1.0)
+        A_rows.append(Ap)
+        b_rows.append(bp)
+        cones.append(clarabel.PSDTriangleConeT(len(self.p_keep)))
+        A_rows.append(As)
+        b_rows.append(bs)
+        cones.append(clarabel.PSDTriangleConeT(m))
         A = np.vstack(A_rows)
         b = np.concatenate(b_rows)
         q = np.zeros(nv)
@@ -410,24 +556,13 @@ class ConicEllipsoidSDP:
     # ------------------------------------------------------------------ solve
     def solve(self, theta, *, lam_fixed=None, level=None, options=None, weights=None, bscale=None):
         """Solve at theta.  Returns (status_str, values dict or None, lam, t)."""
-        import clarabel
         q, A, b, cones, fixed, val = self.assemble(np.asarray(theta, float), lam_fixed=lam_fixed,
                                                    level=level, weights=weights, bscale=bscale)
-        st = clarabel.DefaultSettings()
-        for k, val in dict(CLARABEL_OPTIONS, **(options or {})).items():
-            setattr(st, k, val)
-        Pq = sps.csc_matrix((self.nv - 1, self.nv - 1))
-        Asp = sps.csc_matrix(A)
-        t0 = time.perf_counter()
-        try:
-            solver = clarabel.DefaultSolver(Pq, q, Asp, b, cones, st)
-            sol = solver.solve()
-        except Exception as exc:  # pragma: no cover - solver glue failure
-            self.n_solves += 1
-            return f"error: {exc}", None, None, None
-        self.solver_seconds += time.perf_counter() - t0
+        sol, status, dt = clarabel_solve(q, A, b, cones, options)
         self.n_solves += 1
-        status = str(sol.status)
+        if sol is None:
+            return status, None, None, None
+        self.solver_seconds += dt
         if status != "Solved":
             return status, None, None, None
         x = np.insert(np.array(sol.x), fixed, val)

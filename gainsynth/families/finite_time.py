@@ -46,42 +46,197 @@ def necessary_condition(gains: Gains, L_dot: float) -> dict:
                                                "measure in every interval"}}
 
 
-class _FTSDP:
+#: Block names of the finite-time LMI, in the order they become PSD cones.
+FT_BLOCKS = ("weighted", "unweighted", "perp_weighted", "perp_unweighted")
+#: Strict margin of every LMI block in the solve (``-M >= m I``), and the box of the variables.
+SOLVE_MARGIN = 1e-6
+C_MAX = 1e4
+EPS_MAX = 10.0
+#: theta = (k1, k2, k3, k4, L_dot^2): every block entry is bilinear in (theta, v).
+N_THETA = 5
+
+
+def _ft_source_digest() -> str:
+    import hashlib
+    from pathlib import Path
+    try:
+        return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+    except OSError:  # pragma: no cover
+        return __file__
+
+
+class ConicFiniteTimeSDP:
+    """The finite-time LMI in Clarabel's conic form, compiled once per process (no CVXPY).
+
+    Variables v = (P[6] (upper triangle), c[kept multipliers], tau, eps); maximise eps s.t.
+
+        every block of :func:`ellipsoid_core.finite_time_blocks`  <=  -m I     (PSD cones)
+        m I <= P <= I,  0 <= tau <= 1e4,  |c| <= 1e4,  eps <= 10
+
+    (the former CVXPY model, term for term).  The coefficient tensors come from the *same*
+    block builder through :func:`ellipsoid_conic.extract_bilinear` (the ellipsoid's machinery),
+    so the conic data is the builder's algebra.  Its output is a float candidate only:
+    :func:`verify_finite_time` re-checks it exactly.
+    """
+
     def __init__(self):
-        import cvxpy as cp
-        basis = multiplier_basis(X_EXPS_FINITE_TIME)
-        self.basis = basis
-        P = cp.Variable((3, 3), symmetric=True)
-        c = cp.Variable(len(basis))
-        tau = cp.Variable()
-        eps = cp.Variable()
-        k = [cp.Parameter(nonneg=True) for _ in range(4)]
-        ld2 = cp.Parameter(nonneg=True)
-        Pl = [[P[i, j] for j in range(3)] for i in range(3)]
-        cl = [c[i] for i in range(len(basis))]
-        bl = finite_time_blocks(k, ld2, Pl, tau, eps, combine(basis, cl, 0), combine(basis, cl, 1))
+        from gainsynth.families.ellipsoid_conic import SvecRows, compile_bilinear, model_key, svec_index
+        self.basis = multiplier_basis(X_EXPS_FINITE_TIME)
+        self.keep_c = tuple(rho_free_basis(self.basis))
+        nk = len(self.keep_c)
+        self.i_P, self.i_c, self.i_tau, self.i_eps = 0, 6, 6 + nk, 7 + nk
+        self.nv = 8 + nk
+        key = model_key("finite-time", _ft_source_digest(), N_THETA, self.nv, self.keep_c)
+        self.parts = compile_bilinear(self._eval, FT_BLOCKS, N_THETA, self.nv, key)
+        self.svec = {n: SvecRows(tuple(range(self.parts[0][n].shape[0]))) for n in FT_BLOCKS}
+        self.n_solves = 0
+        self.solver_seconds = 0.0
+        self._fixed = self._fixed_rows(svec_index)
+
+    def _P(self, v) -> list:
+        P = [[0.0] * 3 for _ in range(3)]
+        for q, (i, j) in enumerate(_P_IDX):
+            P[i][j] = P[j][i] = v[self.i_P + q]
+        return P
+
+    def _c_full(self, v) -> list:
+        c = [0.0] * len(self.basis)
+        for q, i in enumerate(self.keep_c):
+            c[i] = v[self.i_c + q]
+        return c
+
+    def _eval(self, theta, v) -> dict:
+        k1, k2, k3, k4, ld2 = (float(x) for x in theta)
+        c = self._c_full(v)
+        bl = finite_time_blocks((k1, k2, k3, k4), ld2, self._P(v), float(v[self.i_tau]), float(v[self.i_eps]),
+                                combine(self.basis, c, 0), combine(self.basis, c, 1))
         bl.pop("_rho_row")
-        keep = set(rho_free_basis(basis))
-        cons = [c[i] == 0 for i in range(len(basis)) if i not in keep]
-        m = 1e-6
-        for name, (M, _) in bl.items():
-            E = cp.bmat([[cp.reshape(e if isinstance(e, cp.Expression) else cp.Constant(float(e)),
-                                     (1, 1), order="C") for e in row] for row in M])
-            cons.append(-(E + E.T) / 2 - m * np.eye(len(M)) >> 0)
-        cons += [P >> m * np.eye(3), P << np.eye(3), tau >= 0, eps <= 10, cp.abs(c) <= 1e4, tau <= 1e4]
-        self.problem = cp.Problem(cp.Maximize(eps), cons)
-        self.v = dict(P=P, c=c, tau=tau, eps=eps)
-        self.k, self.ld2 = k, ld2
+        out = {}
+        for n in FT_BLOCKS:
+            M = np.array(bl[n][0], dtype=float)
+            out[n] = (M + M.T) / 2
+        return out
+
+    def _fixed_rows(self, svec_index) -> tuple:
+        """theta-independent rows: m I <= P <= I (two PSD cones) and the box (nonnegative cone)."""
+        nv, m = self.nv, SOLVE_MARGIN
+        idx = svec_index(3)
+        A_lo, b_lo = np.zeros((6, nv)), np.zeros(6)      # s = P - m I
+        A_hi, b_hi = np.zeros((6, nv)), np.zeros(6)      # s = I - P
+        for r, (i, j, sc) in enumerate(idx):
+            q = self.i_P + _P_IDX.index((min(i, j), max(i, j)))
+            A_lo[r, q], A_hi[r, q] = -sc, sc
+            if i == j:
+                b_lo[r], b_hi[r] = -m, 1.0
+        rows, rhs = [], []
+
+        def lin(i, coef, bound):                          # coef * v_i <= bound
+            a = np.zeros(nv)
+            a[i] = coef
+            rows.append(a)
+            rhs.append(bound)
+        lin(self.i_tau, -1.0, 0.0)
+        lin(self.i_tau, 1.0, C_MAX)
+        lin(self.i_eps, 1.0, EPS_MAX)
+        for q in range(len(self.keep_c)):
+            lin(self.i_c + q, 1.0, C_MAX)
+            lin(self.i_c + q, -1.0, C_MAX)
+        return A_lo, b_lo, A_hi, b_hi, np.array(rows), np.array(rhs)
+
+    def assemble(self, theta) -> tuple:
+        """Clarabel data (q, A, b, cones) at theta = (k1, k2, k3, k4, L_dot^2)."""
+        import clarabel
+        from gainsynth.families.ellipsoid_conic import bilinear_coeffs
+        A_lo, b_lo, A_hi, b_hi, A_box, b_box = self._fixed
+        A_rows, b_rows = [A_box], [b_box]
+        cones = [clarabel.NonnegativeConeT(len(b_box))]
+        for n in FT_BLOCKS:
+            C, G = bilinear_coeffs(self.parts, n, np.asarray(theta, float))
+            sv = self.svec[n]
+            Ab, bb = sv.neg_block(C, G)                    # s = -M
+            bb[sv.diag] -= SOLVE_MARGIN                    # s = -M - m I
+            A_rows.append(Ab)
+            b_rows.append(bb)
+            cones.append(clarabel.PSDTriangleConeT(sv.m))
+        A_rows += [A_lo, A_hi]
+        b_rows += [b_lo, b_hi]
+        cones += [clarabel.PSDTriangleConeT(3), clarabel.PSDTriangleConeT(3)]
+        q = np.zeros(self.nv)
+        q[self.i_eps] = -1.0                               # maximise eps
+        return q, np.vstack(A_rows), np.concatenate(b_rows), cones
+
+    def solve(self, gains: Gains, L_dot: float, options: dict | None = None) -> tuple:
+        """(Clarabel status string, values dict or None)."""
+        from gainsynth.families.ellipsoid_conic import clarabel_solve
+        theta = (*(float(v) for v in gains.as_tuple()), float(L_dot) ** 2)
+        sol, status, dt = clarabel_solve(*self.assemble(theta), options)
+        self.n_solves += 1
+        if sol is None:
+            return status, None
+        self.solver_seconds += dt
+        x = np.array(sol.x)
+        if status != "Solved" or not np.all(np.isfinite(x)):
+            return status, None
+        P = np.array(self._P(x))
+        return status, {"P": P, "c": np.array(self._c_full(x)), "tau": float(x[self.i_tau]),
+                        "eps": float(x[self.i_eps])}
 
 
+_P_IDX = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 _SDP = None
 
 
-def _sdp():
+def _sdp() -> ConicFiniteTimeSDP:
     global _SDP
     if _SDP is None:
-        _SDP = _FTSDP()
+        _SDP = ConicFiniteTimeSDP()
     return _SDP
+
+
+def structural_obstruction(gains: Gains) -> str | None:
+    """Why the LMI is infeasible for *every* P, multiplier and tau, or None.
+
+    In the unweighted block (coordinates s, s^2, a) the entries (s^2, s^2), (s^2, a), (a, a)
+    carry the monomials s^4, s^2 a, a^2, which no multiplier identity reaches (every basis pair
+    has N2 = 0 there: checked in the tests), so they are fixed by P and the gains:
+
+        Q(s^2,s^2) = -2 (k2 p22 + k4 p23),  Q(s^2,a) = p22 - k2 p23 - k4 p33,  Q(a,a) = 2 p23,
+
+    and perp_unweighted = 2 p23.  Both must be < 0, so p23 < 0.
+    * k2 = 0: Q(s^2,s^2) = -2 k4 p23 >= 0: not negative definite.
+    * k4 = 0: with y = -p23 > 0 the 2x2 minor is 4 k2 p22 y - (p22 + k2 y)^2 = -(p22 - k2 y)^2 <= 0.
+    """
+    if gains.k2 == 0:
+        return ("this finite-time LMI needs k2 > 0: with k2 = 0 its unweighted (s^2, s^2) entry is "
+                "-2 k4 p23 >= 0 whenever perp_unweighted = 2 p23 < 0, and no multiplier reaches that "
+                "entry, so the LMI is infeasible for every P (classical super-twisting, k2 = k4 = 0, "
+                "needs another Lyapunov function); give k2 > 0 and k4 > 0")
+    if gains.k4 == 0:
+        return ("this finite-time LMI needs k4 > 0: with k4 = 0 the unweighted (s^2, a) minor equals "
+                "-(p22 + k2 p23)^2 <= 0 (p23 < 0 is forced by perp_unweighted), and no multiplier reaches "
+                "it, so the LMI is infeasible for every P; give k4 > 0")
+    return None
+
+
+#: What a Clarabel status means for the user (the LMI gave no candidate).
+_STATUS_HELP = {
+    "PrimalInfeasible": "the solver reports the LMI infeasible at these gains (not proved)",
+    "AlmostPrimalInfeasible": "the solver reports the LMI nearly infeasible at these gains (not proved)",
+    "DualInfeasible": "the solver reports the LMI unbounded, which its box constraints exclude: a numerical failure",
+    "AlmostDualInfeasible": "the solver reports the LMI nearly unbounded: a numerical failure",
+    "MaxIterations": "the solver hit its iteration limit without converging: the LMI is at best barely feasible here",
+    "MaxTime": "the solver hit its time limit",
+    "InsufficientProgress": "the solver stalled: the LMI is at best barely feasible here",
+    "NumericalError": "the solver hit a numerical error: the LMI is badly conditioned here",
+    "AlmostSolved": "the solver reached only reduced accuracy: the LMI is at best barely feasible here",
+}
+
+
+def _no_candidate_reason(status: str, gains: Gains, Ld: float) -> str:
+    what = _STATUS_HELP.get(status, "the solver gave no solution")
+    return (f"k3 >= L_dot holds, but no finite-time certificate was found: {what} (Clarabel status "
+            f"{status}); a larger margin k3 - L_dot (now {gains.k3 - Ld:.3g}) or larger k2, k4 make "
+            f"the LMI easier")
 
 
 def verify_finite_time(ex: dict) -> dict:
@@ -96,8 +251,14 @@ def verify_finite_time(ex: dict) -> dict:
     fc = V.float_check(bf, FLOAT_REL_MARGIN)
     xc = V.exact_check(bq, EXACT_MARGIN)
     ok = fc.passed and xc.passed and ident and ex["tau"] >= 0 and ex["eps"] > 0
-    return {"passed": ok, "float": fc, "exact": xc, "identity": ident,
-            "failures": fc.failures() + xc.failures}
+    fails = fc.failures() + xc.failures
+    if not ident:
+        fails.append("the multiplier identity r^-1/2 x'N1x + x'N2x == 0 or the zero rho row does not hold exactly")
+    if not ex["tau"] >= 0:
+        fails.append(f"tau = {float(ex['tau']):.3g} < 0")
+    if not ex["eps"] > 0:
+        fails.append(f"eps = {float(ex['eps']):.3g} is not > 0")
+    return {"passed": ok, "float": fc, "exact": xc, "identity": ident, "failures": fails}
 
 
 @dataclass(frozen=True)
@@ -141,7 +302,6 @@ class FiniteTimeFamily:
         """
         opts = build_options(FiniteTimeOptions, self.name, options)
         x0 = opts.x0
-        solver = "CLARABEL"
         t0 = time.perf_counter()
         if disturbance.L_dot is None:
             return MethodResult(self.name, Verdict.UNKNOWN,
@@ -157,22 +317,35 @@ class FiniteTimeFamily:
             return MethodResult(self.name, Verdict.INFEASIBLE, reason,
                                 {"verdict": "infeasible", "reason": reason,
                                  "necessary_condition": nec, "seconds": time.perf_counter() - t0})
-        from gainsynth.solve import SolveStatus, solve
+        obstruction = structural_obstruction(gains)
+        if obstruction is not None:
+            return MethodResult(self.name, Verdict.UNKNOWN, f"Not certified: {obstruction}.",
+                                {"verdict": "unknown", "reason": obstruction, "structural": True,
+                                 "n_solves": 0, "solver_seconds": 0.0, "seconds": time.perf_counter() - t0})
         sdp = _sdp()
-        for p, v in zip(sdp.k, gains.as_tuple()):
-            p.value = float(v)
-        sdp.ld2.value = float(Ld) ** 2
-        out = solve(sdp.problem, solver)
-        if out.status is not SolveStatus.SOLVED:
-            why = f"solver status {out.raw_status} (k3 >= L_dot holds, but the LMI gave no certificate)"
+        n0, s0 = sdp.n_solves, sdp.solver_seconds
+        status, vals = sdp.solve(gains, Ld)
+        solver = {"solver": "CLARABEL", "status": status, "n_solves": sdp.n_solves - n0,
+                  "solver_seconds": sdp.solver_seconds - s0}
+
+        def unknown(why):
             return MethodResult(self.name, Verdict.UNKNOWN, f"Not certified: {why}.",
-                                {"verdict": "unknown", "reason": why, "solver": out.to_json()})
-        ex = self._exact(gains, Ld, sdp)
+                                {"verdict": "unknown", "reason": why, "solver": solver,
+                                 "n_solves": solver["n_solves"], "solver_seconds": solver["solver_seconds"],
+                                 "seconds": time.perf_counter() - t0})
+        if vals is None:
+            return unknown(_no_candidate_reason(status, gains, Ld))
+        if vals["eps"] <= 0:
+            edge = ("k3 = L_dot is the edge of the necessary condition and the LMI has no strictly positive "
+                    "eps there: increase k3 above L_dot" if gains.k3 - Ld <= 1e-9 * max(1.0, Ld) else
+                    f"a larger margin k3 - L_dot (now {gains.k3 - Ld:.3g}) or larger k2, k4 make the LMI easier")
+            return unknown(f"k3 >= L_dot holds, but the LMI's best decay rate is eps = {vals['eps']:.3g} <= 0, "
+                           f"so it certifies no finite-time convergence; {edge}")
+        ex = self._exact(gains, Ld, vals)
         rep = verify_finite_time(ex)
         if not rep["passed"]:
-            why = "solved point failed the independent re-check: " + "; ".join(rep["failures"][:3])
-            return MethodResult(self.name, Verdict.UNKNOWN, f"Not certified: {why}.",
-                                {"verdict": "unknown", "reason": why, "solver": out.to_json()})
+            return unknown("the solver's point failed the independent exact re-check (" + "; ".join(rep["failures"][:3])
+                           + "): the LMI is barely feasible at these gains; a larger k3 - L_dot margin helps")
         P = np.array([[float(v) for v in r] for r in ex["P"]])
         eps = float(ex["eps"])
         lmax = float(np.linalg.eigvalsh(P).max())
@@ -180,6 +353,7 @@ class FiniteTimeFamily:
               "verification": {"float_margin": FLOAT_REL_MARGIN, "exact": True,
                                "exact_margin": str(EXACT_MARGIN)},
               "T_bound_per_unit_zeta0": 2 * math.sqrt(lmax) / eps,
+              "n_solves": solver["n_solves"], "solver_seconds": solver["solver_seconds"],
               "seconds": time.perf_counter() - t0}
         if x0 is not None:
             S0, Z0 = np.asarray(x0[:3]), np.asarray(x0[3:])
@@ -192,16 +366,16 @@ class FiniteTimeFamily:
         return MethodResult(self.name, Verdict.CERTIFIED, reason, ev, ex)
 
     @staticmethod
-    def _exact(gains, Ld, sdp) -> dict:
-        v = sdp.v
-        Pq = V.to_fraction((v["P"].value + v["P"].value.T) / 2, MAX_DEN)
+    def _exact(gains, Ld, vals) -> dict:
+        """Round the float candidate to rationals (the data :func:`verify_finite_time` checks)."""
+        Pq = V.to_fraction((vals["P"] + vals["P"].T) / 2, MAX_DEN)
         P = [[Pq[i, j] for j in range(3)] for i in range(3)]
-        keep = set(rho_free_basis(sdp.basis))
+        b = multiplier_basis(X_EXPS_FINITE_TIME)
+        keep = set(rho_free_basis(b))
         c = [Fraction(float(x)).limit_denominator(MAX_DEN) if i in keep else Fraction(0)
-             for i, x in enumerate(v["c"].value)]
-        tau = max(Fraction(0), Fraction(float(v["tau"].value)).limit_denominator(MAX_DEN))
-        eps = Fraction(float(v["eps"].value)).limit_denominator(MAX_DEN)
-        b = sdp.basis
+             for i, x in enumerate(vals["c"])]
+        tau = max(Fraction(0), Fraction(float(vals["tau"])).limit_denominator(MAX_DEN))
+        eps = Fraction(float(vals["eps"])).limit_denominator(MAX_DEN)
         Ldq = Fraction(Ld) * (1 + Fraction(1, 2**40))
         return {"k": gains.as_fractions(), "Ldot2": Ldq * Ldq, "P": P, "tau": tau, "eps": eps,
                 "N1": combine(b, c, 0), "N2": combine(b, c, 1)}
