@@ -7,15 +7,22 @@ Two checks, both against a *stated* margin ``m > 0``:
 * exact: round the decision values to rationals, rebuild each block in
   rational arithmetic (:class:`fractions.Fraction`), and prove
   ``-M - m I`` (resp. ``M - m I``) positive semidefinite by an exact
-  LDL^T factorisation.
+  LDL^T factorisation.  The factorisation runs fraction-free on integers:
+  the block is scaled by the (positive) common denominator of its entries and
+  the margin, and eliminated by Bareiss' rule, whose pivots are the leading
+  principal minors (same signs, same zero pattern, hence the same verdict and
+  the same failing pivot as the rational LDL^T :func:`ldl_psd`), with every
+  division exact and no gcd per operation.
 
 A certificate is reported ``certified`` only when the checks it promises pass.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Callable, Iterable, Literal, Mapping
+from collections.abc import Callable, Iterable, Mapping
+from typing import Literal
 
 import numpy as np
 
@@ -95,6 +102,69 @@ def ldl_psd(M) -> tuple[bool, int | None]:
             A[i][k] = Fraction(0)
             A[k][i] = Fraction(0)
     return True, None
+
+
+def _frac(v) -> Fraction:
+    return v if type(v) is Fraction else Fraction(v)
+
+
+def integer_scaled(M, extra_denominators: Iterable[int] = ()) -> tuple[list[list[int]], int]:
+    """``(D * M, D)`` with D > 0 the least common denominator of M's entries (and of
+    ``extra_denominators``): an integer matrix with the same definiteness as M."""
+    rows = [[_frac(v) for v in row] for row in np.asarray(M, dtype=object)]
+    D = math.lcm(1, *extra_denominators, *(v.denominator for row in rows for v in row))
+    return [[v.numerator * (D // v.denominator) for v in row] for row in rows], D
+
+
+def ldl_psd_int(A: list[list[int]]) -> tuple[bool, int | None]:
+    """Exact PSD test of a symmetric *integer* matrix, fraction-free (Bareiss elimination).
+
+    After the pivots K taken so far, entry (i, j) is det A[K+i, K+j] (Sylvester's identity),
+    so each update ``(p a_ij - a_ik a_kj) / prev`` divides exactly, and the pivot at step k is
+    det A[K+k, K+k] = det A[K, K] * d_k with det A[K, K] > 0: it has the sign of the LDL^T
+    pivot d_k, and a column is zero here iff it is zero in LDL^T.  A zero pivot whose column is
+    zero is skipped (that index drops out of every later minor).  Same result and failing index
+    as :func:`ldl_psd` on the same matrix.
+    """
+    n = len(A)
+    if any(A[i][j] != A[j][i] for i in range(n) for j in range(i + 1, n)):
+        raise ValueError("ldl_psd_int needs a symmetric matrix")
+    A = [list(map(int, row)) for row in A]
+    prev = 1
+    for k in range(n):
+        rowk = A[k]
+        p = rowk[k]
+        if p < 0:
+            return False, k
+        if p == 0:
+            if any(A[i][k] != 0 for i in range(k + 1, n)):
+                return False, k
+            continue
+        for i in range(k + 1, n):
+            rowi = A[i]
+            aik = rowi[k]
+            if prev == 1:
+                for j in range(k + 1, n):
+                    rowi[j] = p * rowi[j] - aik * rowk[j]
+            else:
+                for j in range(k + 1, n):
+                    rowi[j] = (p * rowi[j] - aik * rowk[j]) // prev
+        prev = p
+    return True, None
+
+
+def psd_with_margin(M, sense: Sense, margin: Fraction) -> tuple[bool, int | None]:
+    """Exact test of ``M <= -margin I`` (sense ``<=0``) or ``M >= margin I`` (``>=0``) for the
+    symmetric part of a rational matrix M, on integers: with D the common denominator of M
+    and the margin, T = +-D (M + M^T) - 2 D margin I is a positive multiple of the matrix
+    :func:`exact_check` proves PSD."""
+    margin = _frac(margin)
+    N, D = integer_scaled(M, (margin.denominator,))
+    n = len(N)
+    sgn = -1 if sense == "<=0" else 1
+    m2 = 2 * margin.numerator * (D // margin.denominator)
+    T = [[sgn * (N[i][j] + N[j][i]) - (m2 if i == j else 0) for j in range(n)] for i in range(n)]
+    return ldl_psd_int(T)
 
 
 @dataclass
@@ -182,18 +252,13 @@ def exact_check(blocks: Mapping[str, tuple[np.ndarray, Sense]], margin: Fraction
     """Prove each rational block satisfies its sense with ``margin`` (exact LDL^T).
 
     ``M <= -margin I`` is proved as ``-M - margin I`` PSD; ``M >= margin I`` as
-    ``M - margin I`` PSD.  Blocks must be object arrays of Fractions (or ints).
+    ``M - margin I`` PSD (of the symmetric part of M).  Blocks must be object arrays of
+    Fractions (or ints).  The proof runs on integers (:func:`psd_with_margin`).
     """
     margin = Fraction(margin)
     fails, done = [], []
     for name, (M, sense) in blocks.items():
-        M = np.asarray(M, dtype=object)
-        n = M.shape[0]
-        S = _sym_exact(M)
-        T = -S if sense == "<=0" else S
-        for i in range(n):
-            T[i, i] = T[i, i] - margin
-        ok, k = ldl_psd(T)
+        ok, k = psd_with_margin(M, sense, margin)
         done.append(name)
         if not ok:
             fails.append(f"{name}: exact LDL^T fails at pivot {k}")
