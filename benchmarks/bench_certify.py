@@ -1,86 +1,103 @@
-"""Certify latency: compiled Clarabel conic data vs a naive baseline, side by side in one run.
+"""Warm ``certify`` latency against the sum of its Clarabel solve times; base and new side by side.
 
-    python benchmarks/bench_certify.py [n] [k1 k2 k3 k4]
+    python benchmarks/bench_certify.py [--n 15] [--rounds 5] [--base /tmp/gs-base] [--k K1 K2 K3 K4]
 
-Warm: median over n calls of ``EllipsoidFamily().certify`` (compiled conic data cached per
-process, one exact re-check at the end).  Naive baseline: a fresh CVXPY problem per solve in
-the unreduced 9x9 form (every block Kronecker-expanded with I3), the same number of solves as the
-warm certify used (measured per solve on 3 fresh problems, then scaled); the naive time excludes
-the exact re-check, so the ratio is conservative.  Prints the machine load (``os.getloadavg``).
+For each gain set, ``gainsynth.certify(k, sim=False)`` (every method: ellipsoid, finite-time,
+prop1) is called once to warm the per-process caches (compiled conic data), then ``--n`` times;
+the median latency is compared with the median sum over methods of the evidence's
+``solver_seconds`` (the time inside Clarabel).  Goal: latency <= 2x that sum.
+
+With ``--base`` (a checkout of main, e.g. ``git worktree add /tmp/gs-base 95bb407``) each tree
+is measured in its own interpreter, in ``--rounds`` interleaved rounds (base, new, base, ...),
+and the ratio of the medians is printed.  Only ellipsoid and finite-time solve anything; on the
+base tree finite-time goes through CVXPY, whose solve time it does not report (counted as 0,
+so the base's ratio is, if anything, flattered).  Prints the machine load.
 """
+from __future__ import annotations
+
+import argparse
+import json
 import os
+import shlex
 import statistics
+import subprocess
 import sys
 import time
+from pathlib import Path
 
-import numpy as np
-
-from gainsynth.families import ellipsoid as E
-from gainsynth.gains import Disturbance, Gains
-
-
-def naive_solve(nz, a1, a2, level):
-    import cvxpy as cp
-    from gainsynth.families.ellipsoid_core import X_EXPS_ELLIPSOID, combine, ellipsoid_blocks, multiplier_basis
-    B = multiplier_basis(X_EXPS_ELLIPSOID)
-    dz = (2.0, float(4 * nz.d2), 1.0)
-    Pt = cp.Variable((3, 3), symmetric=True); c = cp.Variable(len(B)); tau = cp.Variable(4); lam = cp.Variable()
-    P = [[Pt[i, j] / (dz[i] * dz[j]) for j in range(3)] for i in range(3)]
-    cl = [c[i] for i in range(len(B))]
-    bl = ellipsoid_blocks(tuple(float(x) for x in nz.kappa), 1.0, a1, a2, P, [tau[i] for i in range(4)],
-                          combine(B, cl, 0), combine(B, cl, 1), scale=(1, 2, dz[1], 1, 1, 2))
-    cons = []
-    I3 = np.eye(3)
-    for _, (M, _) in bl.items():
-        Em = cp.bmat([[cp.reshape(e if isinstance(e, cp.Expression) else cp.Constant(float(e)), (1, 1), order="C")
-                       for e in row] for row in M])
-        K = cp.kron((Em + Em.T) / 2, I3)
-        cons.append(-K - lam * np.eye(K.shape[0]) >> 0)
-    e3 = np.zeros((3, 1)); e3[2] = 1
-    cons += [cp.kron(Pt, I3) >> lam * np.eye(9), tau >= 0, cp.abs(c) <= 1e4, cp.trace(Pt) <= 1e4, lam <= 1,
-             cp.bmat([[np.array([[level]]), e3.T], [e3, Pt]]) >> 0]
-    pr = cp.Problem(cp.Maximize(lam), cons)
-    pr.solve(solver="CLARABEL")
-    return pr.solver_stats.solve_time
+HERE = Path(__file__).resolve().parents[1]
+GAIN_SETS = [(30.0, 1.0, 0.5, 0.001), (30.0, 1.0, 3.0, 0.5), (10.0, 1.0, 2.1217622392718742, 0.1)]
 
 
-def main(n=15, k=(30, 1, 0.5, 0.001)):
-    g, d = Gains(*k), Disturbance()
-    fam = E.EllipsoidFamily()
+def measure(n: int, k: tuple) -> dict:
+    """In this interpreter: first-call time, then the medians over n warm calls."""
+    import gainsynth
     t = time.perf_counter()
-    fam.certify(g, d)  # warm-up: compiles the conic data once per process
-    compile_s = time.perf_counter() - t
-    lat, share, nsol, zs = [], [], [], []
+    gainsynth.certify(k, sim=False)
+    first = time.perf_counter() - t
+    lat, solv, nsol, per_method = [], [], [], {}
+    verdicts = None
     for _ in range(n):
         t = time.perf_counter()
-        r = fam.certify(g, d)
-        dt = time.perf_counter() - t
-        lat.append(dt)
-        share.append(r.evidence["solver_seconds"] / dt)
-        nsol.append(r.evidence["n_solves"])
-        zs.append(r.evidence["bounds"]["Z_norm"])
-    warm = statistics.median(lat)
-    per = int(statistics.median(nsol))
-    nz = E.Normalisation.of(g, d.L)
-    t = time.perf_counter()
-    m = 3
-    for _ in range(m):
-        naive_solve(nz, float(nz.kappa[2]) * 0.8, 0.0, 1.05 ** 2)
-    naive_per_solve = (time.perf_counter() - t) / m
-    naive = naive_per_solve * per
-    print("command: python benchmarks/bench_certify.py", n, *k)
+        rep = gainsynth.certify(k, sim=False)
+        lat.append(time.perf_counter() - t)
+        s = ns = 0.0
+        for m, r in rep.results.items():
+            ev = r.evidence or {}
+            ss = ev.get("solver_seconds") or 0.0
+            s += ss
+            ns += ev.get("n_solves") or 0
+            per_method.setdefault(m, []).append(ev.get("seconds") or 0.0)
+        solv.append(s)
+        nsol.append(ns)
+        verdicts = {m: r.verdict.value for m, r in rep.results.items()}
+    return {"first": first, "latency": statistics.median(lat), "solver": statistics.median(solv),
+            "n_solves": statistics.median(nsol), "verdicts": verdicts,
+            "per_method": {m: statistics.median(v) for m, v in per_method.items()}}
+
+
+def _child(tree: Path, n: int, k: tuple) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    code = (f"import json, sys; sys.path.insert(0, {str(HERE / 'benchmarks')!r}); import bench_certify as B; "
+            f"print(json.dumps(B.measure({n}, {tuple(k)!r})))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=tree, env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=15)
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--base", type=Path, default=None)
+    ap.add_argument("--k", type=float, nargs=4, default=None)
+    args = ap.parse_args(argv)
+    print("command:", " ".join(shlex.quote(a) for a in [sys.executable, *sys.argv]))
     print(f"load average (1, 5, 15 min): {os.getloadavg()}")
-    print(f"first call (compiles conic data): {compile_s * 1e3:.0f} ms")
-    print(f"warm certify (compiled Clarabel data): median {warm * 1e3:.1f} ms over {n} "
-          f"(min {min(lat) * 1e3:.1f}, max {max(lat) * 1e3:.1f}), {per} solves, "
-          f"Clarabel share {statistics.median(share):.0%}, Z bound {min(zs):.4f}..{max(zs):.4f}, "
-          f"form {r.evidence['form']}")
-    print(f"naive (fresh CVXPY problem per solve, 9x9/18x18 Kronecker form): {naive * 1e3:.1f} ms per gain "
-          f"set ({naive_per_solve * 1e3:.1f} ms/solve measured on {m} solves x {per})")
-    print(f"speed-up: {naive / warm:.1f}x")
+    sets = [tuple(args.k)] if args.k else GAIN_SETS
+    trees = ([("base", args.base)] if args.base else []) + [("new", HERE)]
+    for k in sets:
+        runs: dict = {t: [] for t, _ in trees}
+        for _ in range(args.rounds):
+            for t, tree in trees:
+                runs[t].append(_child(tree, args.n, k))
+        print(f"\nk = {k}: warm certify (all methods, sim off), medians of {args.rounds} rounds x {args.n} calls")
+        med = {}
+        for t, _ in trees:
+            r = runs[t]
+            lat = statistics.median(x["latency"] for x in r)
+            sol = statistics.median(x["solver"] for x in r)
+            first = statistics.median(x["first"] for x in r)
+            nsol = statistics.median(x["n_solves"] for x in r)
+            pm = {m: statistics.median(x["per_method"][m] for x in r) for m in r[0]["per_method"]}
+            med[t] = lat
+            print(f"  {t:<5} latency {lat * 1e3:7.1f} ms   Clarabel {sol * 1e3:6.1f} ms ({nsol:.0f} solves)   "
+                  f"latency / Clarabel {lat / sol if sol else float('inf'):5.2f}x   first call {first * 1e3:6.0f} ms")
+            print("        per method: " + ", ".join(f"{m} {v * 1e3:.1f} ms" for m, v in pm.items())
+                  + f"; verdicts {r[-1]['verdicts']}")
+        if args.base:
+            same = runs["base"][-1]["verdicts"] == runs["new"][-1]["verdicts"]
+            print(f"  speed-up base/new: {med['base'] / med['new']:.2f}x; same verdicts: {same}")
 
 
 if __name__ == "__main__":
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 15
-    k = tuple(float(x) for x in sys.argv[2:6]) if len(sys.argv) > 5 else (30, 1, 0.5, 0.001)
-    main(n, k)
+    main()
