@@ -39,9 +39,16 @@ from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellips
 
 #: Bounds that keep the SDP compact (same as the former CVXPY model).
 C_MAX = 1e4
-#: Clarabel options (tight; only status Solved is ever used).
+#: Clarabel options (tight; only status Solved is ever used).  Tuned for these small dense
+#: SDPs (PSD cones of order <= 7): chordal decomposition finds nothing to split and only adds
+#: set-up, and iterative refinement of the KKT solves costs ~25 % of the time for no change of
+#: the iteration count.  Tolerances stay tight: loosening them changes the alpha-search path.
+#: On the 36-point bench grid: identical verdicts, bounds within the search's own resolution
+#: (see benchmarks/bench_sweep.py), ~1.9x less time in Clarabel.  Never a soundness matter:
+#: every candidate is re-checked exactly.
 CLARABEL_OPTIONS = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9,
-                    "max_iter": 200, "verbose": False}
+                    "max_iter": 200, "verbose": False,
+                    "chordal_decomposition_enable": False, "iterative_refinement_enable": False}
 N_THETA = 5
 #: names of the blocks in the order they appear as PSD cones
 BLOCKS = ("weighted", "unweighted", "perp_weighted", "perp_unweighted")
