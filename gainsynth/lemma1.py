@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import quad
 
 from gainsynth.errors import BadInputError
 
@@ -77,6 +76,8 @@ def ellipsoid_entry_time(V0: float, alpha1: float, alpha2: float, lam_min: float
 
     def f(v):
         return 1.0 / ((alpha1 * math.sqrt(lam_min / v) + alpha2) * (v - 1.0))
+
+    from scipy.integrate import quad   # lazy: scipy.integrate costs ~0.3 s to import, needed only here
 
     val, _ = quad(f, level, V0, limit=200)
     return float(val)
