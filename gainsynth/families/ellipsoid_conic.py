@@ -319,8 +319,8 @@ def clarabel_settings(options: dict):
     return st
 
 
-def clarabel_solve(q, A: np.ndarray, b, cones, options: dict | None = None):
-    """One Clarabel solve of  min q'x  s.t.  b - A x in cones  (dense A, P = 0).
+def clarabel_solve(q, A, b, cones, options: dict | None = None):
+    """One Clarabel solve of  min q'x  s.t.  b - A x in cones  (A dense or :class:`_CSC`, P = 0).
 
     Returns ``(solution or None, status string, seconds)``; never raises on a solver failure.
     The status string is Clarabel's (``Solved``, ``PrimalInfeasible``, ``MaxIterations`` ...)
@@ -328,7 +328,7 @@ def clarabel_solve(q, A: np.ndarray, b, cones, options: dict | None = None):
     import clarabel
     st = clarabel_settings(dict(CLARABEL_OPTIONS, **(options or {})))
     n = A.shape[1]
-    Asp = _CSC.from_dense(A)
+    Asp = A if isinstance(A, _CSC) else _CSC.from_dense(A)
     P0 = _CSC.zeros(n)
     t0 = time.perf_counter()
     try:
@@ -561,10 +561,90 @@ class ConicEllipsoidSDP:
         return self.i_P + P_IDX.index((i, j))
 
     # ------------------------------------------------------------------ solve
+    # ------------------------------------------------------------------ affine fast path
+    def _affine_rows(self) -> tuple:
+        """(A_stack, b_stack, cones): the full rows (no equality rows, unit weights, no bscale)
+        as A(theta) = A_stack[0] + sum_m theta_m A_stack[1 + m] (likewise b), built from the
+        same coefficient tensors and row maps as :meth:`assemble`."""
+        import clarabel
+        nt, nv = N_THETA, self.nv
+        As, bs, cones = [], [], []
+
+        def const(A, b):
+            St = np.zeros((1 + nt,) + A.shape)
+            St[0] = A
+            Sb = np.zeros((1 + nt, len(b)))
+            Sb[0] = b
+            As.append(St)
+            bs.append(Sb)
+        const(self.A_lin, self.b_lin)
+        cones.append(clarabel.NonnegativeConeT(self.A_lin.shape[0]))
+        for n in BLOCKS:
+            sv = self.svec.get(n)
+            if sv is None:
+                continue
+            St = np.zeros((1 + nt, len(sv.sc), nv))
+            Sb = np.zeros((1 + nt, len(sv.sc)))
+            St[0], Sb[0] = sv.neg_block(self.C0[n], self.G0[n])
+            St[0][sv.diag, self.i_lam] += 1.0
+            for m in range(nt):
+                St[1 + m], Sb[1 + m] = sv.neg_block(self.Cm[n][m], self.Gm[n][m])
+            As.append(St)
+            bs.append(Sb)
+            cones.append(clarabel.PSDTriangleConeT(sv.m))
+        Ap, bp, p_diag, Asch, bsch, m = self._fixed_rows
+        Ap = Ap.copy()
+        Ap[p_diag, self.i_lam] = 1.0
+        const(Ap, bp)
+        cones.append(clarabel.PSDTriangleConeT(len(self.p_keep)))
+        const(Asch, bsch)
+        cones.append(clarabel.PSDTriangleConeT(m))
+        return np.concatenate(As, axis=1), np.concatenate(bs, axis=1), cones
+
+    def _affine_mode(self, fixed: int) -> tuple:
+        """Per objective mode (the fixed variable's column removed): the CSC pattern of A(theta)
+        over all theta and the stacked nonzero values, so a solve is two small mat-vecs."""
+        key = ("affine", fixed)
+        got = self.__dict__.get("_affine_cache", {}).get(key)
+        if got is not None:
+            return got
+        A_stack, b_stack, cones = self._affine_rows()
+        col = A_stack[:, :, fixed].copy()
+        Ared = np.delete(A_stack, fixed, axis=2)
+        At = Ared.transpose(0, 2, 1)                               # column-major order
+        mask = np.any(At != 0, axis=0)
+        rows = np.nonzero(mask)[1]
+        indptr = np.concatenate(([0], np.cumsum(mask.sum(axis=1))))
+        data_stack = At[:, mask]
+        got = (data_stack, rows, indptr, Ared.shape[1:], b_stack, col, cones)
+        self.__dict__.setdefault("_affine_cache", {})[key] = got
+        return got
+
+    def _fast_data(self, theta, fixed, val) -> tuple:
+        data_stack, rows, indptr, shape, b_stack, col, cones = self._affine_mode(fixed)
+        th = np.concatenate(([1.0], theta))
+        A = _CSC(shape, th @ data_stack, rows, indptr)
+        b = th @ b_stack - (th @ col) * val
+        return A, b, cones
+
     def solve(self, theta, *, lam_fixed=None, level=None, options=None, weights=None, bscale=None):
         """Solve at theta.  Returns (status_str, values dict or None, lam, t)."""
-        q, A, b, cones, fixed, val = self.assemble(np.asarray(theta, float), lam_fixed=lam_fixed,
-                                                   level=level, weights=weights, bscale=bscale)
+        theta = np.asarray(theta, float)
+        fast = (weights is None and bscale is None and not self.eq_entries
+                and self.form.name not in ("energy", "2-state"))
+        if fast:
+            q = np.zeros(self.nv)
+            if lam_fixed is None:
+                q[self.i_lam] = -1.0
+                fixed, val = self.i_t, float(level)
+            else:
+                q[self.i_t] = 1.0
+                fixed, val = self.i_lam, float(lam_fixed)
+            q = np.delete(q, fixed)
+            A, b, cones = self._fast_data(theta, fixed, val)
+        else:
+            q, A, b, cones, fixed, val = self.assemble(theta, lam_fixed=lam_fixed, level=level,
+                                                       weights=weights, bscale=bscale)
         sol, status, dt = clarabel_solve(q, A, b, cones, options)
         self.n_solves += 1
         if sol is None:
