@@ -67,3 +67,27 @@ def test_extract_bilinear_recovers_known_tensors():
     parts = C.extract_bilinear(ev, ("b",), 3, 4)
     for got, want in zip(parts, (C0, Cm, G0, Gm)):
         np.testing.assert_allclose(got["b"], want, atol=1e-12)
+
+
+def test_independent_rows_matches_pivoted_qr_rank_and_span():
+    sla = pytest.importorskip("scipy.linalg")
+    rng = np.random.default_rng(11)
+    for _ in range(60):
+        m, n, r = int(rng.integers(1, 8)), int(rng.integers(3, 12)), int(rng.integers(1, 5))
+        A = rng.normal(size=(m, r)) @ rng.normal(size=(r, n))          # rank <= r, dependent rows
+        if rng.random() < 0.5:
+            A[0] = 0.0                                                  # a zero row is dropped
+        b = A @ rng.normal(size=n)                                      # consistent right-hand side
+        As, bs = C.independent_rows(A, b)
+        nrm = np.linalg.norm(A, axis=1)
+        An = A[nrm > 0] / nrm[nrm > 0, None]
+        if An.shape[0] == 0:
+            assert As.shape[0] == 0
+            continue
+        _, R, _ = sla.qr(An.T, mode="economic", pivoting=True)
+        d = np.abs(np.diag(R))
+        rank = int(np.sum(d > 1e-10 * max(1.0, d[0])))
+        assert As.shape[0] == rank == np.linalg.matrix_rank(An, tol=1e-9)
+        assert np.linalg.matrix_rank(np.vstack([As, An]), tol=1e-9) == rank     # same row space
+        x = np.linalg.lstsq(As, bs, rcond=None)[0]
+        np.testing.assert_allclose(An @ x, b[nrm > 0] / nrm[nrm > 0], atol=1e-8)   # same solutions

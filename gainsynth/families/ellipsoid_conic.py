@@ -116,12 +116,35 @@ def independent_rows(A, b, tol=1e-10):
     A, b, nrm = A[nz] / nrm[nz, None], b[nz] / nrm[nz], nrm[nz]
     if A.shape[0] == 0:
         return A, b
-    import scipy.linalg as sla
-    _, R, piv = sla.qr(A.T, mode="economic", pivoting=True)
-    d = np.abs(np.diag(R))
+    piv, d = pivoted_gram_schmidt(A)
     rank = int(np.sum(d > tol * max(1.0, d[0])))
     sel = np.sort(piv[:rank])
     return A[sel], b[sel]
+
+
+def pivoted_gram_schmidt(A) -> tuple:
+    """Row pivots and |R_kk| of QR with column pivoting of A^T (Businger-Golub), in numpy.
+
+    At each step the row with the largest residual norm (the first of equal ones) is taken and
+    the others are orthogonalised against it (twice, for stability): LAPACK geqp3's pivoting
+    rule, without importing scipy.linalg (~0.3 s) on the certify path."""
+    R = np.array(A, dtype=float)
+    n = R.shape[0]
+    left = list(range(n))
+    piv, d = [], []
+    for _ in range(min(R.shape)):
+        norms = np.linalg.norm(R[left], axis=1)
+        k = int(np.argmax(norms))
+        i = left.pop(k)
+        piv.append(i)
+        d.append(float(norms[k]))
+        if norms[k] == 0 or not left:
+            break
+        q = R[i] / norms[k]
+        for _ in range(2):
+            R[left] -= np.outer(R[left] @ q, q)
+    piv += left
+    return np.array(piv, dtype=np.intp), np.array(d + [0.0] * (n - len(d)))
 
 
 def svec_index(n: int):
