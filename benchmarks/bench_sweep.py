@@ -42,7 +42,14 @@ import tempfile
 import time
 from pathlib import Path
 
-from gainsynth.sweep import RESULTS_FILE, GridSpec, run_chunk, run_sweep
+# Import the package from the checkout under test, not from whatever ``pip install -e`` points
+# at: this script's own tree, or the one named by GAINSYNTH_BENCH_TREE (the ``--base`` child).
+# PYTHONPATH carries it to process-pool and dask workers.
+TREE = Path(os.environ.get("GAINSYNTH_BENCH_TREE") or Path(__file__).resolve().parents[1])
+sys.path.insert(0, str(TREE))
+os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(TREE), os.environ.get("PYTHONPATH")) if p)
+
+from gainsynth.sweep import RESULTS_FILE, GridSpec, run_chunk, run_sweep  # noqa: E402
 
 
 def drop_compiled_problems() -> list[str]:
@@ -145,7 +152,7 @@ def timed_sweep(spec: GridSpec, label: str, kind: str, workers: int, tmp: Path) 
     total = time.perf_counter() - t_open
     return {"label": label, "desc": desc, "rate": s.computed / s.seconds, "seconds": s.seconds,
             "startup": t_warm, "end_to_end_rate": s.computed / total, "breakdown": breakdown(out),
-            "fingerprint": fingerprint(out)}
+            "fingerprint": fingerprint(out), "tree": str(Path(sys.modules["gainsynth"].__file__).parent)}
 
 
 def naive_loop(spec: GridSpec, tmp: Path) -> dict:
@@ -191,7 +198,7 @@ def _spec(points: int, methods: str) -> tuple:
 def _in_base(base: Path, points: int, methods: str, label: str) -> dict:
     """Run one configuration of this script in an interpreter importing the package from ``base``."""
     import subprocess
-    env = dict(os.environ, PYTHONPATH=str(base))
+    env = dict(os.environ, PYTHONPATH=str(base), GAINSYNTH_BENCH_TREE=str(base))
     args = [sys.executable, str(Path(__file__).resolve()), "--points", str(points), "--methods", methods,
             "--one", label]
     out = subprocess.run(args, cwd=base, env=env, capture_output=True, text=True, check=True)
@@ -215,7 +222,9 @@ def main(argv=None) -> None:
             r = timed_sweep(spec, args.one, kind, workers, Path(tmp))
         print(json.dumps(r))
         return
+    import gainsynth
     print("command:", " ".join(shlex.quote(a) for a in [sys.executable, *sys.argv]))
+    print(f"package under test: {Path(gainsynth.__file__).parent}" + (f"; main: {args.base}" if args.base else ""))
     print(f"grid: k1 5:50:{n1} x k3 0.1:5:log{n3} = {spec.n_points} points; methods {','.join(spec.methods)}; "
           f"CPUs available: {len(os.sched_getaffinity(0))}; load average {os.getloadavg()}")
     rows = []
@@ -249,7 +258,8 @@ def main(argv=None) -> None:
         print(f"{r['label']:<18} {r['rate']:8.2f} {r['rate'] / base:14.2f} {r['seconds']:8.2f} {r['startup']:9.2f} "
               f"{r['end_to_end_rate']:9.2f}  {bd}")
         same = compare(ref["fingerprint"], r["fingerprint"]) if ref and r.get("fingerprint") else "-"
-        print(f"{'':<18} ({r['desc']}; vs {ref['label'] if ref else '-'}: {same})")
+        where = f"; {r['tree']}" if r.get("tree") else ""
+        print(f"{'':<18} ({r['desc']}{where}; vs {ref['label'] if ref else '-'}: {same})")
     by = {r["label"]: r for r in rows}
     if "dask x1" in by and "dask x2" in by:
         print(f"\ndask scaling: x2 / x1 = {by['dask x2']['rate'] / by['dask x1']['rate']:.2f}; results "
