@@ -52,6 +52,8 @@ CLARABEL_OPTIONS = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9,
 N_THETA = 5
 #: names of the blocks in the order they appear as PSD cones
 BLOCKS = ("weighted", "unweighted", "perp_weighted", "perp_unweighted")
+#: forms whose conic data is affine in theta (no equality rows): solved on the fast path
+AFFINE_FORMS = ("3-state",)
 #: index pairs of the upper triangle of Pt in the variable vector
 P_IDX = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
@@ -653,8 +655,10 @@ class ConicEllipsoidSDP:
     def solve(self, theta, *, lam_fixed=None, level=None, options=None, weights=None, bscale=None):
         """Solve at theta.  Returns (status_str, values dict or None, lam, t)."""
         theta = np.asarray(theta, float)
+        # Only the form known to have no equality rows: a form added later (with rows of its
+        # own in equality_rows) takes the general path until it is listed here.
         fast = (weights is None and bscale is None and not self.eq_entries
-                and self.form.name not in ("energy", "2-state"))
+                and self.form.name in AFFINE_FORMS)
         if fast:
             q = np.zeros(self.nv)
             if lam_fixed is None:
