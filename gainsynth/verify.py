@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from typing import Literal
 
 import numpy as np
@@ -32,21 +32,6 @@ Sense = Literal["<=0", ">=0"]
 DEFAULT_REL_MARGIN = 1e-7
 #: Default denominator cap for rounding float decision values to rationals.
 DEFAULT_MAX_DENOMINATOR = 10**12
-
-
-def symmetrize(M: np.ndarray) -> np.ndarray:
-    """(M + M^T)/2 for float or object (Fraction) arrays."""
-    M = np.asarray(M)
-    return (M + M.T) / 2 if M.dtype != object else _sym_exact(M)
-
-
-def _sym_exact(M: np.ndarray) -> np.ndarray:
-    n = M.shape[0]
-    out = np.empty_like(M)
-    for i in range(n):
-        for j in range(n):
-            out[i, j] = (Fraction(M[i, j]) + Fraction(M[j, i])) / 2
-    return out
 
 
 def to_fraction(x, max_denominator: int = DEFAULT_MAX_DENOMINATOR):
@@ -174,7 +159,6 @@ class BlockCheck:
     extreme_eig: float        # max eig for <=0 blocks, min eig for >=0 blocks
     margin: float             # absolute margin required
     passed: bool
-    asymmetry: float = 0.0
 
     def to_json(self) -> dict:
         return {"name": self.name, "sense": self.sense, "extreme_eig": self.extreme_eig,
@@ -190,11 +174,6 @@ class FloatCheck:
     def passed(self) -> bool:
         return all(b.passed for b in self.blocks)
 
-    @property
-    def worst_slack(self) -> float:
-        """Smallest (signed distance to the margin) / margin over the blocks; >= 0 passes."""
-        return min((_slack(b) for b in self.blocks), default=float("inf"))
-
     def failures(self) -> list[str]:
         return [f"{b.name}: extreme eigenvalue {b.extreme_eig:.3e} vs margin {b.margin:.1e}"
                 for b in self.blocks if not b.passed]
@@ -202,11 +181,6 @@ class FloatCheck:
     def to_json(self) -> dict:
         return {"passed": self.passed, "rel_margin": self.rel_margin,
                 "blocks": [b.to_json() for b in self.blocks]}
-
-
-def _slack(b: BlockCheck) -> float:
-    d = (-b.extreme_eig if b.sense == "<=0" else b.extreme_eig) - b.margin
-    return d / b.margin if b.margin > 0 else d
 
 
 def float_check(blocks: Mapping[str, tuple[np.ndarray, Sense]],
@@ -222,7 +196,6 @@ def float_check(blocks: Mapping[str, tuple[np.ndarray, Sense]],
             out.append(BlockCheck(name, sense, float("nan"), float("nan"), False))
             continue
         Ms = (M + M.T) / 2
-        asym = float(np.max(np.abs(M - M.T))) if M.size else 0.0
         eig = np.linalg.eigvalsh(Ms) if M.size else np.zeros(0)
         scale = max(1.0, float(np.max(np.abs(eig))) if eig.size else 1.0)
         margin = rel_margin * scale if abs_margin is None else abs_margin
@@ -232,7 +205,7 @@ def float_check(blocks: Mapping[str, tuple[np.ndarray, Sense]],
         else:
             ext = float(eig.min()) if eig.size else np.inf
             ok = ext >= margin
-        out.append(BlockCheck(name, sense, ext, margin, bool(ok), asym))
+        out.append(BlockCheck(name, sense, ext, margin, bool(ok)))
     return FloatCheck(out, rel_margin)
 
 
@@ -263,18 +236,6 @@ def exact_check(blocks: Mapping[str, tuple[np.ndarray, Sense]], margin: Fraction
         if not ok:
             fails.append(f"{name}: exact LDL^T fails at pivot {k}")
     return ExactCheck(not fails, margin, fails, done)
-
-
-def exact_check_rebuilt(build: Callable[[Mapping[str, object]], Mapping[str, tuple[np.ndarray, Sense]]],
-                        values: Mapping[str, np.ndarray], margin: Fraction,
-                        max_denominator: int = DEFAULT_MAX_DENOMINATOR) -> tuple[ExactCheck, dict]:
-    """Round ``values`` to rationals, rebuild the blocks with ``build`` and check exactly.
-
-    ``build`` must use only +, -, * and / so that object arrays of Fractions
-    give exact blocks.  Returns the check and the rational values used.
-    """
-    rat = {k: to_fraction(v, max_denominator) for k, v in values.items()}
-    return exact_check(build(rat), margin), rat
 
 
 def fractions_to_json(arr) -> list:
@@ -343,7 +304,3 @@ def exact_nullspace(M) -> list[list[Fraction]]:
             v[pc] = -A[i][free]
         basis.append(v)
     return basis
-
-
-def names(blocks: Iterable[str]) -> str:
-    return ", ".join(blocks)

@@ -121,12 +121,6 @@ class SegmentRecord:
             return None
         return float(np.linalg.norm(self.end - self.expected_end))
 
-    @property
-    def start_deviation(self):
-        """Distance (m) between ``start`` and ``expected_start`` (None if not published)."""
-        if self.expected_start is None:
-            return None
-        return float(np.linalg.norm(self.start - self.expected_start))
 
     def to_dict(self):
         """JSON-serialisable dictionary."""
