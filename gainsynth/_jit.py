@@ -24,12 +24,12 @@ prange = numba.prange
 
 
 def _configure() -> bool:
-    if _numba_config.CACHE_DIR:          # the user chose a location (NUMBA_CACHE_DIR)
+    if getattr(_numba_config, "CACHE_DIR", ""):   # the user chose a location (NUMBA_CACHE_DIR)
         return True
     d = cache_dir("numba")
     if d is None:
         return False
-    _numba_config.CACHE_DIR = str(d)
+    setattr(_numba_config, "CACHE_DIR", str(d))  # noqa: B010 - no attribute in numba's stubs
     return True
 
 

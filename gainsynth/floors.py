@@ -10,7 +10,6 @@ however clever, can do better than the floor.
 """
 from __future__ import annotations
 
-import math
 
 
 def proven_floor_Z(L: float) -> float:

@@ -238,8 +238,8 @@ def exact_check(blocks: Mapping[str, tuple[np.ndarray, Sense]], margin: Fraction
     return ExactCheck(not fails, margin, fails, done)
 
 
-def fractions_to_json(arr) -> list:
-    """Object array of Fractions -> nested lists of 'p/q' strings."""
+def fractions_to_json(arr) -> list | str:
+    """Object array of Fractions -> nested lists of 'p/q' strings (a scalar -> one string)."""
     a = np.asarray(arr, dtype=object)
     if a.shape == ():
         return str(Fraction(a.item()))

@@ -21,7 +21,7 @@ This module imports neither a solver nor SymPy.
 from __future__ import annotations
 
 from fractions import Fraction
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -80,7 +80,7 @@ def _add(A: list, B: list) -> list:
 
 
 # ----------------------------------------------------------------------------- multipliers
-@lru_cache(maxsize=None)
+@cache
 def multiplier_basis(exps: tuple) -> tuple:
     """Exact basis of the pairs (N1, N2) of symmetric matrices with
 
@@ -133,8 +133,8 @@ def multiplier_residual(N1, N2, exps: tuple) -> dict:
                 e = [exps[i][t] + exps[j][t] for t in range(len(exps[0]))]
                 if w:
                     e[0] -= 1
-                e = tuple(e)
-                res[e] = res.get(e, 0) + N[i][j]
+                key = tuple(e)
+                res[key] = res.get(key, 0) + N[i][j]
     return res
 
 

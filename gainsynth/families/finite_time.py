@@ -169,7 +169,8 @@ class ConicFiniteTimeSDP:
         """(Clarabel status string, values dict or None)."""
         from gainsynth.families.ellipsoid_conic import clarabel_solve
         theta = (*(float(v) for v in gains.as_tuple()), float(L_dot) ** 2)
-        sol, status, dt = clarabel_solve(*self.assemble(theta), options)
+        q, A, b, cones = self.assemble(theta)
+        sol, status, dt = clarabel_solve(q, A, b, cones, options)
         self.n_solves += 1
         if sol is None:
             return status, None
@@ -383,7 +384,7 @@ class FiniteTimeFamily:
     # ---- certificate files (gainsynth.certfile) ----------------------------------------
     def certificate_data(self, result: MethodResult, gains: Gains, disturbance: Disturbance) -> dict | None:
         """Exact data re-checkable without a solver (infeasibility reason or the LMI certificate)."""
-        if result.verdict is Verdict.INFEASIBLE:
+        if result.verdict is Verdict.INFEASIBLE and disturbance.L_dot is not None:
             return {"kind": "finite-time-necessary-condition",
                     "statement": "k3 < L_dot: S = 0 on [T, oo) would need ||xi_dot|| <= k3 a.e.",
                     "k3": str(gains.as_fractions()[2]), "L_dot": str(Fraction(disturbance.L_dot))}
@@ -418,7 +419,7 @@ class FiniteTimeFamily:
                 return Recheck(unknown, f"k3 = {k3} >= L_dot: the necessary condition does not rule it out")
             if kind == "finite-time-lmi":
                 fr = lambda M: [[Fraction(v) for v in r] for r in M]  # noqa: E731
-                ex = {"k": tuple(Fraction(v) for v in data["k"]), "Ldot2": Fraction(data["Ldot2"]),
+                ex: dict[str, Any] = {"k": tuple(Fraction(v) for v in data["k"]), "Ldot2": Fraction(data["Ldot2"]),
                       "P": fr(data["P"]), "tau": Fraction(data["tau"]), "eps": Fraction(data["eps"]),
                       "N1": fr(data["N1"]), "N2": fr(data["N2"])}
         except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
