@@ -96,6 +96,9 @@ def _key_numbers(name: str, r) -> str:
         return txt
     if name == "finite-time" and e.get("T_bound") is not None:
         return f"from x0: S = 0 (and stays) after at most T = {_fmt(e['T_bound'])} s"
+    nec = e.get("necessary_condition")
+    if name == "finite-time" and isinstance(nec, dict) and not nec.get("holds", True):
+        return f"k3 = {_fmt(nec.get('k3'))} < L_dot = {_fmt(nec.get('L_dot'))}: not finitely convergent"
     if name == "prop1" and "witness" in e:
         return f"witness v = ({', '.join(abbreviate(x) for x in e['witness']['v'])}), A1 v = 0 exactly"
     return ""
