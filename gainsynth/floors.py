@@ -12,14 +12,16 @@ from __future__ import annotations
 
 import math
 
+__all__ = ["proven_floor_S", "proven_floor_Z"]
+
 
 def proven_floor_Z(L: float) -> float:
     """No ultimate bound on ||Z|| can be below L (see module docstring)."""
     return float(L)
 
 
-def proven_floor_S(L: float, k1: float, k2: float, k3: float, k4: float, n_T: int = 60,
-                   n_grid: int = 4000) -> float:
+def proven_floor_S(L: float, k1: float, k2: float, k3: float, k4: float, t_per_octave: int = 4,
+                   s_per_octave: int = 64) -> float | None:
     """A proven lower bound on every certified ultimate bound of ||S|| for these gains.
 
     Argument (docs/theory.md, section 6): under the admissible constant
@@ -28,27 +30,51 @@ def proven_floor_S(L: float, k1: float, k2: float, k3: float, k4: float, n_T: in
     s <= 2 L T (since s' <= z + L <= 2L while z <= L), z >= L - (k3 + k4 2LT) T =: L - c,
     hence s' >= g(s) = 2L - c - k1 s^(1/2) - k2 s.  By comparison, s reaches s_j within
     T whenever int_0^{s_j} ds/g(s) <= T; g decreases, so the right-endpoint Riemann sum on
-    a uniform grid bounds the integral from above.  Every certificate must therefore allow
-    ||S|| >= s_j; we return the best s_j over a grid of T.  Each gain enters monotonically
-    (larger gains give a smaller floor), so over a box of gains use the upper corners.
+    any partition of [0, s_j] bounds the integral from above.  Every certificate must
+    therefore allow ||S|| >= s_j; we return the best s_j.
+
+    Grids: T on the lattice 2^(i/t_per_octave) below T_max (c(T_max) = 2L; beyond it g < 0),
+    40 octaves deep; s on the lattice 2LT 2^(-m/s_per_octave) (30 octaves; the first cell
+    starts at 0).  Neither grid depends on k1, k2, k4, and g decreases in every gain, so the
+    computed floor is non-increasing in each of them (over a box of gains use the upper
+    corners); the T grid moves with k3 only through T_max.
+
+    Parameters
+    ----------
+    L : float
+        Disturbance bound (> 0).
+    k1, k2, k3, k4 : float
+        Gains (k1, k3 > 0; k2, k4 >= 0).
+    t_per_octave, s_per_octave : int
+        Grid densities (more: a slightly larger floor).
+
+    Returns
+    -------
+    float or None
+        A positive floor, or ``None`` when the grids resolve none (a 0 floor would say nothing).
     """
     import numpy as np
 
-    T = (2 * L / k3) * np.arange(1, n_T + 1) / (n_T + 1)   # beyond 2L/k3, c >= 2L: g < 0
+    if not (L > 0 and k1 > 0 and k3 > 0 and k2 >= 0 and k4 >= 0):
+        return None
+    # T_max: (k3 + 2 k4 L T) T = 2 L
+    T_max = ((-k3 + math.sqrt(k3 * k3 + 16 * k4 * L * L)) / (4 * k4 * L)) if k4 > 0 else 2 * L / k3
+    i_hi = math.ceil(t_per_octave * math.log2(T_max))
+    T = 2.0 ** (np.arange(i_hi - 40 * t_per_octave, i_hi + 1) / t_per_octave)
     c = (k3 + k4 * 2 * L * T) * T
     top = 2 * L - c
-    keep = top > 0
+    keep = (top > 0) & (T < T_max)
     T, top = T[keep], top[keep]
     if T.size == 0:
-        return 0.0
-    # s* solves k1 sqrt(s) + k2 s = top: g > 0 on [0, s*)
-    r = (-k1 + np.sqrt(k1 * k1 + 4 * k2 * top)) / (2 * k2) if k2 > 0 else top / k1
-    h = (r * r) / n_grid                                  # one uniform grid per T
-    s_grid = h[:, None] * np.arange(1, n_grid)[None, :]   # right endpoints, all < s*
+        return None
+    m = np.arange(30 * s_per_octave, -1, -1)
+    s_grid = (2 * L * T)[:, None] * 2.0 ** (-m / s_per_octave)[None, :]     # increasing in s
+    h = np.diff(np.concatenate([np.zeros((len(T), 1)), s_grid], axis=1), axis=1)
     g = top[:, None] - k1 * np.sqrt(s_grid) - k2 * s_grid
     with np.errstate(divide="ignore"):
-        step = np.where(g > 0, h[:, None] / np.where(g > 0, g, 1.0), np.inf)  # rounding at s*: stop
+        step = np.where(g > 0, h / np.where(g > 0, g, 1.0), np.inf)   # g <= 0: never reached
     t_up = np.cumsum(step, axis=1)                        # >= time for the comparison solution
     j = (t_up <= T[:, None]).sum(axis=1)                  # t_up is increasing: first j entries
     reached = np.where(j > 0, s_grid[np.arange(len(T)), np.maximum(j - 1, 0)], 0.0)
-    return float(reached.max())
+    best = float(reached.max())
+    return best if best > 0 else None

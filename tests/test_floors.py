@@ -51,3 +51,22 @@ def test_no_certified_bound_is_below_the_floors(k):
     assert r.certified
     assert r.certificate.S_norm >= proven_floor_S(PAPER_L, *k)
     assert r.certificate.Z_norm >= proven_floor_Z(PAPER_L)
+
+
+def test_floor_is_positive_where_the_old_T_grid_was_vacuous():
+    # large k4 L: c(T) = (k3 + 2 k4 L T) T reaches 2L long before 2L/k3, so a uniform T grid on
+    # (0, 2L/k3) had no admissible point and the floor came out 0.0 (it says nothing)
+    k, L = (4.288, 3.472, 0.07367, 3.314), 2.693
+    floor = proven_floor_S(L, *k)
+    assert floor is not None and floor > 0
+    assert _flip_scenario_max_s(L, *k, dt=1e-5, T=3.0) >= floor
+
+
+def test_floor_is_none_or_positive_never_zero():
+    assert proven_floor_S(0.5, 1, 0, 0, 0) is None          # k3 = 0 is outside the loop's class
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        k = (10 ** rng.uniform(0, 2), 10 ** rng.uniform(-2, 1), 10 ** rng.uniform(-1.3, 1.3),
+             10 ** rng.uniform(-4, 0.7))
+        f = proven_floor_S(rng.uniform(0.05, 3), *k)
+        assert f is not None and f > 0
