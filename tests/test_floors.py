@@ -16,8 +16,10 @@ def _flip_scenario_max_s(L, k1, k2, k3, k4, dt=1e-6, T=None):
     s, z = 0.0, L
     T = T or 4 * L / k3
     best = 0.0
-    f = lambda s, z: (-k1 * math.copysign(math.sqrt(abs(s)), s) - k2 * s + z + L,
-                      -k3 * (1.0 if s > 0 else (-1.0 if s < 0 else 0.0)) - k4 * s)
+
+    def f(s, z):
+        return (-k1 * math.copysign(math.sqrt(abs(s)), s) - k2 * s + z + L,
+                -k3 * (1.0 if s > 0 else (-1.0 if s < 0 else 0.0)) - k4 * s)
     for _ in range(int(T / dt)):
         a1, b1 = f(s, z)
         a2, b2 = f(s + dt * a1, z + dt * b1)
