@@ -1,0 +1,118 @@
+"""The verified ellipsoid certificate in physical units (what ``certify`` hands back).
+
+Floats for use (V, bounds, Lemma 1 data, the cross-check's bounds); the exact rational data it
+was verified from sit in ``exact`` (``ellipsoid_exact``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gainsynth.families.ellipsoid_exact import Normalisation, bounds_from_P
+from gainsynth.lemma1 import ellipsoid_entry_time
+
+__all__ = ["EllipsoidCertificate", "certificate_from_exact"]
+
+
+@dataclass
+class EllipsoidCertificate:
+    """A verified ellipsoid certificate in physical units (floats; exact data in ``exact``)."""
+
+    P: np.ndarray
+    alpha1: float
+    alpha2: float
+    S_norm: float
+    Z_norm: float
+    L: float
+    S_bound_kind: str = "cascade"
+    form: str = "3-state"
+    S_direct: float = math.inf
+    S_cascade: float = math.inf
+    tau: tuple = ()
+    N1: np.ndarray | None = None
+    N2: np.ndarray | None = None
+    gains: tuple = ()
+    exact: dict = field(default_factory=dict, repr=False)
+
+    def _P_reduced(self) -> np.ndarray:
+        """P on the coordinates the form uses ((s, a) for the 2-state form)."""
+        if self.form == "2-state":
+            return self.P[np.ix_((0, 2), (0, 2))]
+        return self.P
+
+    @property
+    def lam_min(self) -> float:
+        """lam_min of the (reduced) P: V >= lam_min ||zeta||^2 >= lam_min ||S||."""
+        return float(np.linalg.eigvalsh(self._P_reduced()).min())
+
+    @property
+    def lam_max(self) -> float:
+        """lam_max of the (reduced) P."""
+        return float(np.linalg.eigvalsh(self._P_reduced()).max())
+
+    def V(self, S, Z) -> float:
+        """V(S, Z) = zeta^T (P (x) I) zeta."""
+        S, Z = np.asarray(S, float), np.asarray(Z, float)
+        r = float(np.linalg.norm(S))
+        z1 = S / math.sqrt(r) if r > 0 else np.zeros(3)
+        zeta = [z1, S, Z]
+        return float(sum(self.P[i, j] * zeta[i] @ zeta[j] for i in range(3) for j in range(3)))
+
+    def bounds_for_crosscheck(self) -> dict:
+        """Keyword arguments of ``simulation.crosscheck.CertifiedBounds`` for this certificate."""
+        # S_norm is the better of the bound over the whole ellipsoid (direct) and the cascade
+        # bound, which is ultimate (valid once ||S|| is below it): the simulator checks each
+        # with its own meaning.
+        # The 2-state form's P has a zero s^2 row/column; V stays positive definite in (S, Z).
+        out = {"L": self.L, "S_norm": self.S_direct, "Z_norm": self.Z_norm,
+               "P": self.P.tolist(), "gamma": self.alpha2 if self.alpha2 > 0 else None,
+               "beta": self.alpha2 if self.alpha2 > 0 else None}
+        if self.S_cascade is not None and self.S_cascade < self.S_direct:
+            out["S_ultimate"] = self.S_cascade
+        return out
+
+    def entry_time(self, S0, Z0, level: float = 1.01) -> float:
+        """Time after which V <= level (> 1) from (S0, Z0): see lemma1.ellipsoid_entry_time."""
+        return ellipsoid_entry_time(self.V(S0, Z0), self.alpha1, self.alpha2, self.lam_min, level)
+
+    def lemma1(self) -> dict:
+        """Lemma 1 data.  With alpha2 > 0: V' + gamma V <= beta outside {V <= 1}, gamma = beta =
+        alpha2.  With alpha2 = 0 (energy / 2-state forms) gamma = beta = 0: the exponential
+        estimate (57)/(59) is not available; the r^(-1/2) weight gives a finite entry time."""
+        base = {"gamma": self.alpha2, "beta": self.alpha2, "alpha1": self.lam_min,
+                "alpha2": self.lam_max, "available": self.alpha2 > 0}
+        if self.alpha2 > 0:
+            base["note"] = ("V' + gamma V <= beta holds outside {V <= 1}; envelope (59) "
+                            "V(t) <= 1 + e^(-gamma t)(V(0) - 1) for V(0) >= 1, V <= 1 inside.")
+        else:
+            c = self.alpha1 * math.sqrt(self.lam_min)
+            base["note"] = ("alpha2 = 0: gamma = beta = 0, Lemma 1's exponential estimate is not "
+                            "available. Outside {V <= 1}: V' <= -alpha1 (lam_min/V)^(1/2) (V - 1), so V "
+                            "falls from V0 to mu > 1 within T = (2/c)[(w0 - wm) + (1/2) ln((w0 - 1)(wm + 1)"
+                            "/((w0 + 1)(wm - 1)))], w = sqrt(V), c = alpha1 sqrt(lam_min).")
+            base["entry_rate_c"] = c
+        return base
+
+    def entry_time_closed_form(self, V0: float, level: float = 1.01) -> float:
+        """alpha2 = 0 closed form of the entry time (equals ellipsoid_entry_time)."""
+        if V0 <= level:
+            return 0.0
+        c = self.alpha1 * math.sqrt(self.lam_min)
+        w0, wm = math.sqrt(V0), math.sqrt(level)
+        return (2 / c) * ((w0 - wm) + 0.5 * math.log((w0 - 1) * (wm + 1) / ((w0 + 1) * (wm - 1))))
+
+
+def certificate_from_exact(nz: Normalisation, ex: dict) -> EllipsoidCertificate:
+    """The float certificate of exact, already verified data ``ex`` (bounds re-derived from P)."""
+    b = bounds_from_P(ex, nz.k, nz.L)
+
+    def f(M):
+        return np.array([[float(v) for v in r] for r in M])
+    return EllipsoidCertificate(P=f(ex["P"]), alpha1=float(ex["alpha1"]), alpha2=float(ex["alpha2"]),
+                                S_norm=b["S"], Z_norm=b["Z"], L=float(nz.L), S_bound_kind=b["kind"],
+                                S_direct=b["S_direct"], S_cascade=b["S_cascade"],
+                                tau=tuple(float(t) for t in ex["tau"]), N1=f(ex["N1"]), N2=f(ex["N2"]),
+                                gains=tuple(float(x) for x in nz.k), exact=ex,
+                                form=ex.get("form", "3-state"))

@@ -1,0 +1,414 @@
+"""Exact half of the ``ellipsoid`` family: units, projection, re-check, bounds, JSON.
+
+Nothing here imports a solver.  Given rational certificate data (``ex``: gains, L, alpha's,
+P, tau, N1, N2, scalings) :func:`verify_exact_data` rebuilds every block of
+``docs/theory.md (Part II)`` §2 with ``+ - * /`` only and checks it in float (eigenvalues,
+relative margin) and exactly (LDL^T over Q), proves the multiplier identity and the declared
+zero rows; :func:`bounds_from_P` re-derives the bounds from P; :func:`recheck_data` does both
+for stored certificate files (``gainsynth verify``).
+
+The search side (``ellipsoid_search``) produces float candidates; :func:`exact_data` rounds
+one to rationals, projects it onto its form's identities (:func:`project_structure`) and maps
+it exactly to physical units (:func:`physical_from_normalised`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+
+from gainsynth import verify as V
+from gainsynth.families.ellipsoid_conic import Form
+from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
+                                              multiplier_basis, multiplier_residual, to_array)
+from gainsynth.gains import Disturbance, Gains
+
+__all__ = ["L_INFLATE", "S0", "FLOAT_REL_MARGIN", "EXACT_MARGIN", "MAX_DEN", "Normalisation",
+           "project_structure", "physical_from_normalised", "build_check_blocks", "verify_exact_data",
+           "bounds_from_P", "exact_data", "recheck_data", "to_jsonable", "from_jsonable"]
+
+#: L is inflated by this factor before use (covers the rounding of a float L such as 0.35*sqrt(3)).
+L_INFLATE = Fraction(1) + Fraction(1, 2**40)
+#: Scale of s = ||S||^(1/2) in normalised units (the physical floor 2L/k1).
+S0 = Fraction(2)
+#: Smallest uniform SDP margin (normalised, scaled units) that is accepted as a candidate.
+ACCEPT_MARGIN = 1e-9
+#: Float check: margin relative to max(1, ||block||).
+FLOAT_REL_MARGIN = 1e-10
+#: Exact check: absolute margin on the scaled (normalised) blocks.
+EXACT_MARGIN = Fraction(1, 10**11)
+#: Denominator cap when rounding the solver's values.
+MAX_DEN = 10**12
+
+
+# ============================================================================ normalisation
+@dataclass(frozen=True)
+class Normalisation:
+    """Exact rational change of units (see theory.md (Part II), section 'Normalisation')."""
+
+    k: tuple            # exact physical gains (Fractions)
+    L: Fraction         # inflated rational L
+    sh: Fraction        # sigma^(1/2) = L/k1: unit of s = ||S||^(1/2)
+    kappa: tuple        # normalised gains (1, kappa2, kappa3, kappa4)
+    d2: Fraction        # extra scale of the s^2 coordinate inside the SDP
+
+    @classmethod
+    def of(cls, gains: Gains, L: float) -> Normalisation:
+        k1, k2, k3, k4 = gains.as_fractions()
+        Lq = Fraction(L) * L_INFLATE
+        kap = (Fraction(1), k2 * Lq / k1**2, k3 / k1**2, k4 * Lq**2 / k1**4)
+        return cls((k1, k2, k3, k4), Lq, Lq / k1, kap, _d2_class(float(kap[1])))
+
+    def dz(self) -> tuple:
+        """Solver scaling of zeta_r = (s, s^2, a) in normalised units."""
+        return (S0, S0 * S0 * self.d2, Fraction(1))
+
+    def x_scale(self) -> tuple:
+        """Physical x = (1, s, s^2, a, b, s b) -> solver-scaled normalised units."""
+        sh, Lq = self.sh, self.L
+        dz = self.dz()
+        return (Fraction(1), sh * dz[0], sh * sh * dz[1], Lq, Lq, sh * Lq * dz[0])
+
+
+def _d2_class(kappa2: float) -> Fraction:
+    """Extra scale of the s^2 coordinate: the LMI forces p22 ~ kappa2^2 p33 (theory.md (Part II))."""
+    if kappa2 >= 0.01:
+        return Fraction(1)
+    if kappa2 >= 0.001:
+        return Fraction(10)
+    return Fraction(100)
+
+
+
+def project_structure(nz, form, Pt, c, tau, a1q, a2q):
+    """Make the rounded normalised solution satisfy the form's identities *exactly*.
+
+    P pattern: p23 = 0, p22 = kappa4 p33 (normalised), and p12 = p22 = 0 (2-state); tau2 =
+    tau4 = 0 in the 2-state form (its unweighted part is zero).  Then the multiplier
+    coefficients c are corrected by the exact least-norm solution of the linear equations
+    "every entry of a declared zero row vanishes" (entries are affine in c; solved in
+    Fraction arithmetic).  Returns (Pt, c, tau) or (None, None, None) when inconsistent.
+    The result is re-checked from scratch by verify_exact_data."""
+    dz = nz.dz()
+    kap = nz.kappa
+    Pt = [row[:] for row in Pt]
+    tau = list(tau)
+    Pt[1][2] = Pt[2][1] = Fraction(0)
+    Pt[1][1] = kap[3] * (dz[1] / dz[2]) ** 2 * Pt[2][2]
+    if form.name == "2-state":
+        Pt[0][1] = Pt[1][0] = Fraction(0)
+        Pt[1][1] = Fraction(0)
+        tau[1] = tau[3] = Fraction(0)
+    basis = multiplier_basis(X_EXPS_ELLIPSOID)
+    D = (Fraction(1), dz[0], dz[1], Fraction(1), Fraction(1), dz[0])
+    P = [[Pt[i][j] / (dz[i] * dz[j]) for j in range(3)] for i in range(3)]
+
+    def residual(cv):
+        N1, N2 = combine(basis, list(cv), 0), combine(basis, list(cv), 1)
+        bl = ellipsoid_blocks(kap, Fraction(1), a1q, a2q, P, tau, N1, N2, scale=D)
+        return [bl[n][0][i][j] for n, rows in form.zero for i in rows for j in range(len(bl[n][0]))]
+
+    entries = [(n, i, j) for n, rows in form.zero for i in rows
+               for j in range(6 if n in ("weighted", "unweighted") else 2)]
+    A = []
+    for (n, i, j) in entries:
+        if n == "weighted":
+            A.append([D[i] * D[j] * basis[k][0][i, j] for k in range(len(basis))])
+        elif n == "unweighted":
+            A.append([D[i] * D[j] * basis[k][1][i, j] for k in range(len(basis))])
+        else:
+            A.append([Fraction(0)] * len(basis))
+    r = residual(c)
+    delta = _least_norm(A, [-v for v in r])
+    if delta is None:
+        return None, None, None
+    c2 = [ci + di for ci, di in zip(c, delta)]
+    if any(v != 0 for v in residual(c2)):
+        return None, None, None
+    return Pt, c2, tau
+
+
+def _least_norm(A, b):
+    """Exact least-norm solution of A x = b (Fractions), or None if inconsistent."""
+    m = len(A)
+    n = len(A[0]) if m else 0
+    rows = [list(A[i]) + [b[i]] for i in range(m)]
+    # independent rows by exact elimination (keeping the original rows)
+    red, keep = [], []
+    for i, row in enumerate(rows):
+        v = row[:]
+        for (pc, pr) in red:
+            if v[pc] != 0:
+                f = v[pc] / pr[pc]
+                v = [x - f * y for x, y in zip(v, pr)]
+        piv = next((c for c in range(n) if v[c] != 0), None)
+        if piv is None:
+            if v[n] != 0:
+                return None
+            continue
+        red.append((piv, v))
+        keep.append(i)
+    if not keep:
+        return [Fraction(0)] * n
+    As = [A[i] for i in keep]
+    bs = [b[i] for i in keep]
+    k = len(As)
+    G = [[sum(As[p][t] * As[q][t] for t in range(n)) for q in range(k)] + [bs[p]] for p in range(k)]
+    G, _ = V.exact_rref(G, ncols=k)          # Gauss-Jordan on the (PD) Gram matrix
+    y = [G[i][k] for i in range(k)]
+    return [sum(As[p][t] * y[p] for p in range(k)) for t in range(n)]
+
+
+def physical_from_normalised(nz: Normalisation, Pt, c, tau, a1, a2) -> dict:
+    """Exact map of a rational normalised solution to physical units (theory.md (Part II))."""
+    k1 = nz.k[0]
+    Lq, sh = nz.L, nz.sh
+    dz = nz.dz()
+    dzeta = (sh * dz[0], sh * sh * dz[1], Lq * dz[2])     # physical zeta_r = dzeta * scaled
+    basis = multiplier_basis(X_EXPS_ELLIPSOID)
+    N1t, N2t = combine(basis, list(c), 0), combine(basis, list(c), 1)
+    xs = nz.x_scale()
+    # normalised (unscaled) x~ = x / (sh-scaling); solver x^ = x~ / D.  Physical N = f D^-1 N~ D^-1
+    dn = (Fraction(1), sh, sh * sh, Lq, Lq, sh * Lq)
+    P = [[Pt[i][j] / (dzeta[i] * dzeta[j]) for j in range(3)] for i in range(3)]
+    fw, fu = k1, k1 * k1 / Lq
+    N1 = [[fw * N1t[i][j] / (dn[i] * dn[j]) for j in range(6)] for i in range(6)]
+    N2 = [[fu * N2t[i][j] / (dn[i] * dn[j]) for j in range(6)] for i in range(6)]
+    t1, t2, t3, t4 = tau
+    taup = (fw * t1 / Lq**2, fu * t2 / Lq**2, fw * t3 / (sh * sh * Lq**2), fu * t4 / (sh * sh * Lq**2))
+    return {"P": P, "N1": N1, "N2": N2, "tau": taup, "alpha1": a1 * k1, "alpha2": a2 * k1 * k1 / Lq,
+            "x_scale": xs, "fw": fw, "fu": fu, "Pt": Pt}
+
+
+def build_check_blocks(k, L2, alpha1, alpha2, P, tau, N1, N2, x_scale, fw, fu, P_scale) -> dict:
+    """Every block the certificate promises, rebuilt from physical data (only + - * /).
+
+    The radial blocks are congruence-scaled by ``x_scale`` and divided by fw / fu (positive),
+    which brings them to the solver's units; P is checked as diag(P_scale) P diag(P_scale)."""
+    bl = ellipsoid_blocks(k, L2, alpha1, alpha2, P, tau, N1, N2, scale=x_scale)
+    out = {}
+    for name, (M, s) in bl.items():
+        f = fw if name in ("weighted", "perp_weighted") else fu
+        out[name] = (to_array([[v / f for v in row] for row in M]), s)
+    Ps = [[P[i][j] * P_scale[i] * P_scale[j] for j in range(3)] for i in range(3)]
+    out["P"] = (to_array(Ps), ">=0")
+    out["tau"] = (to_array([[t if i == j else 0 * t for j, t in enumerate(tau)] for i in range(4)]), ">=0")
+    return out
+
+
+def _reduce(blocks: dict, zero: dict) -> tuple:
+    """Split off the rows a form declares identically zero: (reduced blocks, zero-row entries).
+
+    A symmetric M with rows R exactly zero is <= 0 iff its principal submatrix on the other rows
+    is; the caller proves the zero rows exactly and checks the rest with a margin."""
+    out, zeros = {}, {}
+    for name, (M, sense) in blocks.items():
+        R = tuple(zero.get(name, ()))
+        if not R:
+            out[name] = (M, sense)
+            continue
+        n = M.shape[0]
+        keep = [i for i in range(n) if i not in R]
+        zeros[name] = [M[i, j] for i in R for j in range(n)] + [M[j, i] for i in R for j in range(n)]
+        if keep:
+            out[name] = (M[np.ix_(keep, keep)], sense)
+    return out, zeros
+
+
+def verify_exact_data(ex: dict) -> dict:
+    """Float + exact re-check of exact (Fraction) certificate data.  Returns a report dict.
+
+    ``ex["zero_rows"]`` (block -> row indices, optional) lists rows the certificate's form makes
+    identically zero: they are proved to be exactly zero, and the margin checks run on the rest.
+    """
+    k = ex["k"]
+    zero = {n: tuple(v) for n, v in (ex.get("zero_rows") or {}).items()}
+    if ex.get("P_zero_rows"):
+        zero["P"] = tuple(ex["P_zero_rows"])
+    args = (k, ex["L"] ** 2, ex["alpha1"], ex["alpha2"], ex["P"], ex["tau"], ex["N1"], ex["N2"],
+            ex["x_scale"], ex["fw"], ex["fu"], ex["P_scale"])
+    blocks_q = build_check_blocks(*args)
+    # float re-check: same builder on floats
+    fl = lambda v: float(v)  # noqa: E731
+    fargs = (tuple(map(fl, k)), fl(ex["L"] ** 2), fl(ex["alpha1"]), fl(ex["alpha2"]),
+             [[fl(v) for v in r] for r in ex["P"]], tuple(map(fl, ex["tau"])),
+             [[fl(v) for v in r] for r in ex["N1"]], [[fl(v) for v in r] for r in ex["N2"]],
+             tuple(map(fl, ex["x_scale"])), fl(ex["fw"]), fl(ex["fu"]), tuple(map(fl, ex["P_scale"])))
+    blocks_f = build_check_blocks(*fargs)
+    blocks_f.pop("tau")
+    tau_q = blocks_q.pop("tau")
+    red_f, zeros_f = _reduce(blocks_f, zero)
+    red_q, zeros_q = _reduce(blocks_q, zero)
+    fc = V.float_check(red_f, FLOAT_REL_MARGIN)
+    xc = V.exact_check(red_q, EXACT_MARGIN)
+    tc = V.exact_check({"tau": tau_q}, Fraction(0))
+    zero_ok = all(Fraction(v) == 0 for vals in zeros_q.values() for v in vals)
+    # the float rebuild of an exactly-zero row is zero up to rounding
+    zero_f_ok = all(abs(float(v)) <= 1e-9 * max(1.0, _fnorm(blocks_f[n][0]))
+                    for n, vals in zeros_f.items() for v in vals)
+    res = multiplier_residual(ex["N1"], ex["N2"], X_EXPS_ELLIPSOID)
+    ident = all(Fraction(v) == 0 for v in res.values())
+    a_ok = ex["alpha1"] > 0 and ex["alpha2"] >= 0
+    passed = fc.passed and xc.passed and tc.passed and ident and a_ok and zero_ok and zero_f_ok
+    fails = fc.failures() + xc.failures + tc.failures
+    if not zero_ok:
+        fails.append("a row declared identically zero is not exactly zero")
+    if not zero_f_ok:
+        fails.append("a row declared identically zero is not zero in the float rebuild")
+    if not ident:
+        fails.append("multiplier identity r^-1/2 x'N1x + x'N2x == 0 does not hold exactly")
+    if not a_ok:
+        fails.append("alpha1 > 0 and alpha2 >= 0 required")
+    return {"passed": passed, "float": fc, "exact": xc, "identity": ident, "failures": fails,
+            "zero_rows": {n: list(v) for n, v in zero.items()}, "zero_rows_exact": zero_ok,
+            "float_margin": FLOAT_REL_MARGIN, "exact_margin": EXACT_MARGIN,
+            "min_float_slack": min(-b.extreme_eig if b.sense == "<=0" else b.extreme_eig
+                                   for b in fc.blocks)}
+
+
+def _fnorm(M) -> float:
+    return float(np.max(np.abs(np.asarray(M, dtype=float)))) if np.size(M) else 0.0
+
+
+def bounds_from_P(ex: dict, k, Lq: Fraction) -> dict:
+    """Bounds read off the exact P (theory.md §II.4).
+
+    ||Z|| <= sqrt((P^-1)_33); ||S|| <= (P^-1)_11 (from s^2 = ||S||) and, in the 3-state form,
+    ||S|| <= sqrt((P^-1)_22) (from zeta_2 = S): the smaller is the direct bound.  For the 2-state
+    form (zero s^2 row/column) the inverse is that of the 2x2 block on (s, a).  Cascade:
+    k1 r^(1/2) + k2 r = Zmax + L."""
+    P = ex["P"]
+    if P[1][1] == 0 and P[0][1] == 0 and P[1][2] == 0:
+        a, b, d = P[0][0], P[0][2], P[2][2]
+        det = a * d - b * b
+        inv11, inv33, inv22 = d / det, a / det, None
+    else:
+        Pinv = _inv3(P)
+        inv11, inv33, inv22 = Pinv[0][0], Pinv[2][2], Pinv[1][1]
+    up = 1 + 1e-12
+    Z = math.sqrt(float(inv33)) * up
+    S_direct = float(inv11) * up
+    if inv22 is not None:
+        S_direct = min(S_direct, math.sqrt(float(inv22)) * up)
+    k1, k2 = float(k[0]), float(k[1])
+    c = Z + float(Lq)
+    if k2 > 0:
+        sq = (-k1 + math.sqrt(k1 * k1 + 4 * k2 * c)) / (2 * k2)
+        S_casc = sq * sq * up
+    else:
+        S_casc = (c / k1) ** 2 * up
+    kind = "direct" if S_direct <= S_casc else "cascade"
+    return {"Z": Z, "S": min(S_direct, S_casc), "kind": kind, "S_direct": S_direct, "S_cascade": S_casc}
+
+
+def _inv3(P):
+    a, b, c = P[0]
+    d, e, f = P[1]
+    g, h, i = P[2]
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    adj = [[e * i - f * h, c * h - b * i, b * f - c * e],
+           [f * g - d * i, a * i - c * g, c * d - a * f],
+           [d * h - e * g, b * g - a * h, a * e - b * d]]
+    return [[v / det for v in row] for row in adj]
+
+
+def exact_data(nz: Normalisation, form: Form, vals: dict, a1: float, a2: float) -> dict | None:
+    """Round a float solver point to rationals and map it exactly to physical certificate data.
+
+    Parameters
+    ----------
+    nz : Normalisation
+        Exact units of the gain set.
+    form : Form
+        The structure solved for; non-3-state forms are projected onto their identities.
+    vals : dict
+        Solver values (``Pt``, ``c``, ``tau``) in normalised, solver-scaled units.
+    a1, a2 : float
+        alpha1, alpha2 used in the solve (normalised).
+
+    Returns
+    -------
+    dict or None
+        Exact data for :func:`verify_exact_data`, or None when the projection is inconsistent.
+    """
+    Ptq = V.to_fraction((vals["Pt"] + vals["Pt"].T) / 2, MAX_DEN)
+    Pt = [[Ptq[i, j] for j in range(3)] for i in range(3)]
+    c = [Fraction(float(v)).limit_denominator(MAX_DEN) for v in vals["c"]]
+    tau = [max(Fraction(0), Fraction(float(v)).limit_denominator(MAX_DEN)) for v in vals["tau"]]
+    a1q = Fraction(a1).limit_denominator(MAX_DEN)
+    a2q = Fraction(a2).limit_denominator(MAX_DEN) if form.name == "3-state" else Fraction(0)
+    if form.name != "3-state":
+        Pt, c, tau = project_structure(nz, form, Pt, c, tau, a1q, a2q)
+        if Pt is None:
+            return None
+    ph = physical_from_normalised(nz, Pt, c, tau, a1q, a2q)
+    dz = nz.dz()
+    return {"k": nz.k, "L": nz.L, "alpha1": ph["alpha1"], "alpha2": ph["alpha2"], "P": ph["P"],
+            "tau": ph["tau"], "N1": ph["N1"], "N2": ph["N2"], "x_scale": ph["x_scale"],
+            "fw": ph["fw"], "fu": ph["fu"],
+            "P_scale": (nz.sh * dz[0], nz.sh * nz.sh * dz[1], nz.L),
+            "form": form.name, "zero_rows": {n: list(r) for n, r in form.zero},
+            "P_zero_rows": list(form.p_zero),
+            "normalised": {"Pt": Pt, "c": c, "tau": tau, "alpha1": a1q, "alpha2": a2q}}
+
+def recheck_data(data: dict, gains: Gains, disturbance: Disturbance) -> tuple[bool, str]:
+    """Re-derive a stored certificate's verdict (exact data and claimed bounds) without a solver.
+
+    Returns
+    -------
+    (bool, str)
+        Whether every block re-checked and the claimed bounds follow from P, and what was checked.
+    """
+    try:
+        ex = from_jsonable(data["exact"])
+        claim = data["claimed"]
+        S_claim, Z_claim = float(claim["S_norm"]), float(claim["Z_norm"])
+        k = tuple(Fraction(v) for v in ex["k"])
+        Lq = Fraction(ex["L"])
+    except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
+        return False, f"malformed ellipsoid data ({exc})"
+    if k != tuple(gains.as_fractions()):
+        return False, "the certificate's gains differ from the file's gains"
+    if Lq < Fraction(disturbance.L):
+        return False, f"the certificate covers ||xi|| <= {float(Lq):.6g} < the file's L = {disturbance.L:.6g}"
+    try:
+        rep = verify_exact_data(ex)
+    except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError) as exc:
+        return False, f"malformed ellipsoid data ({exc})"
+    if not rep["passed"]:
+        return False, "; ".join(rep["failures"][:3]) or "exact re-check failed"
+    b = bounds_from_P(ex, k, Lq)
+    tol = 1e-9
+    if Z_claim < b["Z"] * (1 - tol) or S_claim < b["S"] * (1 - tol):
+        return False, (f"claimed bounds ||S|| <= {S_claim:.6g}, ||Z|| <= {Z_claim:.6g} do not follow "
+                       f"from P (re-derived {b['S']:.6g}, {b['Z']:.6g})")
+    return True, (f"every LMI block re-checked exactly (LDL^T) and in float; bounds re-derived from P: "
+                  f"||S|| <= {b['S']:.6g} ({b['kind']}), ||Z|| <= {b['Z']:.6g}")
+
+
+def to_jsonable(x):
+    """Fractions -> 'p/q' strings (ints stay JSON numbers: they are indices)."""
+    if isinstance(x, Fraction):
+        return {"q": str(x)}
+    if isinstance(x, dict):
+        return {str(k): to_jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [to_jsonable(v) for v in x]
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.floating,)):
+        return float(x)
+    return x
+
+
+def from_jsonable(x):
+    """Inverse of :func:`to_jsonable`."""
+    if isinstance(x, dict):
+        if set(x) == {"q"}:
+            return Fraction(x["q"])
+        return {k: from_jsonable(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [from_jsonable(v) for v in x]
+    return x
