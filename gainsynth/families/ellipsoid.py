@@ -24,6 +24,7 @@ Pipeline of :meth:`EllipsoidFamily.certify`:
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -36,7 +37,7 @@ from gainsynth.families.base import MethodResult, Recheck, Verdict, build_option
 from gainsynth.families.ellipsoid_certificate import EllipsoidCertificate, certificate_from_exact
 from gainsynth.families.ellipsoid_core import to_array
 from gainsynth.families.ellipsoid_exact import (EXACT_MARGIN, FLOAT_REL_MARGIN, S0, Normalisation,
-                                               exact_data, recheck_data, to_jsonable,
+                                               d2_candidates, exact_data, recheck_data, to_jsonable,
                                                verify_exact_data)
 from gainsynth.families.ellipsoid_search import _CACHE, forms_for, sdp_for, search
 from gainsynth.gains import Disturbance, Gains, initial_state
@@ -114,22 +115,26 @@ class EllipsoidFamily:
         tally = {"n": 0, "sec": 0.0, "exact_checks": 0}
         best = None
         tried = []
-        for form in cands:
-            sdp = sdp_for(form, nz.d2)
-            n0, s0 = sdp.n_solves, sdp.solver_seconds
-            pts = search(nz, form, sdp, statuses, bisect_steps)
-            tally["n"] += sdp.n_solves - n0
-            tally["sec"] += sdp.solver_seconds - s0
-            got = None
-            for _level, a1, a2, vals in pts:         # best float point first
-                tally["exact_checks"] += 1
-                got = self._verify_point(nz, form, vals, a1, a2, statuses)
+        for d2 in d2_candidates(float(nz.kappa[1])):     # best guess of the s^2 scale first
+            nzd = dataclasses.replace(nz, d2=d2)
+            for form in cands:
+                sdp = sdp_for(form, d2)
+                n0, s0 = sdp.n_solves, sdp.solver_seconds
+                pts = search(nzd, form, sdp, statuses, bisect_steps)
+                tally["n"] += sdp.n_solves - n0
+                tally["sec"] += sdp.solver_seconds - s0
+                got = None
+                for _level, a1, a2, vals in pts:         # best float point first
+                    tally["exact_checks"] += 1
+                    got = self._verify_point(nzd, form, vals, a1, a2, statuses)
+                    if got is not None:
+                        break
+                tried.append(f"{form.name} (d2 = {d2})")
                 if got is not None:
-                    break
-            tried.append(form.name)
-            if got is not None and (best is None or got[0].Z_norm < best[0].Z_norm):
-                best = got + (form,)
-                break                                  # forms are ordered best first
+                    best = got + (form,)
+                    break                                  # forms are ordered best first
+            if best is not None:
+                break
         if best is None:
             why = ("no solved point passed the margin and the exact re-check "
                    f"(forms tried: {', '.join(tried) or 'none'})")

@@ -27,7 +27,7 @@ from gainsynth.gains import Disturbance, Gains
 
 __all__ = ["L_INFLATE", "S0", "FLOAT_REL_MARGIN", "EXACT_MARGIN", "MAX_DEN", "Normalisation",
            "project_structure", "physical_from_normalised", "build_check_blocks", "verify_exact_data",
-           "bounds_from_P", "exact_data", "recheck_data", "to_jsonable", "from_jsonable"]
+           "bounds_from_P", "exact_data", "d2_candidates", "recheck_data", "to_jsonable", "from_jsonable"]
 
 #: L is inflated by this factor before use (covers the rounding of a float L such as 0.35*sqrt(3)).
 L_INFLATE = Fraction(1) + Fraction(1, 2**40)
@@ -59,7 +59,7 @@ class Normalisation:
         k1, k2, k3, k4 = gains.as_fractions()
         Lq = Fraction(L) * L_INFLATE
         kap = (Fraction(1), k2 * Lq / k1**2, k3 / k1**2, k4 * Lq**2 / k1**4)
-        return cls((k1, k2, k3, k4), Lq, Lq / k1, kap, _d2_class(float(kap[1])))
+        return cls((k1, k2, k3, k4), Lq, Lq / k1, kap, d2_candidates(float(kap[1]))[0])
 
     def dz(self) -> tuple:
         """Solver scaling of zeta_r = (s, s^2, a) in normalised units."""
@@ -72,14 +72,29 @@ class Normalisation:
         return (Fraction(1), sh * dz[0], sh * sh * dz[1], Lq, Lq, sh * Lq * dz[0])
 
 
-def _d2_class(kappa2: float) -> Fraction:
-    """Extra scale of the s^2 coordinate: the LMI forces p22 ~ kappa2^2 p33 (theory.md (Part II))."""
-    if kappa2 >= 0.01:
-        return Fraction(1)
-    if kappa2 >= 0.001:
-        return Fraction(10)
-    return Fraction(100)
+#: The s^2 scale d2 lives on the lattice round(10^(j/2)) (compiled SDPs are cached per d2).
+D2_LATTICE = tuple(Fraction(round(10 ** (j / 2))) for j in range(0, 13))
+#: d2 ~ D2_PER_KAPPA2 / kappa2 (measured: the working window is about one decade wide and its
+#: centre sits at 0.04-0.3 / kappa2 over kappa2 = 1e-4 .. 0.15; theory.md §II.3).
+D2_PER_KAPPA2 = 0.1
 
+
+def d2_candidates(kappa2: float) -> tuple:
+    """Scales of the s^2 coordinate to try, best guess first (theory.md (Part II) §II.3).
+
+    The LMI forces p22 ~ kappa2^2 p33, so the solver-scaled Pt22 = 16 d2^2 p22 is balanced
+    against Pt33 for d2 ~ 1/kappa2; the working window of d2 is about a decade wide, so the
+    guess is followed by its lattice neighbours (half a decade up, down, then a decade).
+    With kappa2 = 0 (energy / 2-state forms) every d2 from 1 to 1000 worked: 10.
+    """
+    n = len(D2_LATTICE)
+    if kappa2 > 0:
+        j0 = round(2 * math.log10(D2_PER_KAPPA2 / kappa2))
+    else:
+        j0 = 2
+    j0 = min(max(j0, 0), n - 1)
+    order = [j0, j0 + 1, j0 - 1, j0 + 2, j0 - 2]
+    return tuple(D2_LATTICE[j] for j in dict.fromkeys(min(max(j, 0), n - 1) for j in order))
 
 
 def project_structure(nz, form, Pt, c, tau, a1q, a2q):

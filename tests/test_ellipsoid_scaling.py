@@ -1,0 +1,26 @@
+"""The s^2 scale d2: the former three classes by kappa2 left stripes of unknowns (kappa2 just above
+0.001 got d2 = 10, outside the working window); candidates now follow 0.1/kappa2 with neighbours."""
+import pytest
+
+from gainsynth.families.ellipsoid import EllipsoidFamily
+from gainsynth.families.ellipsoid_exact import D2_LATTICE, Normalisation, d2_candidates
+from gainsynth.gains import Disturbance, Gains, PAPER_L
+
+
+@pytest.mark.parametrize("k", [(30, 2, 3, 0.001), (31, 2, 1, 0.001), (30, 1.5, 2, 0.001),
+                               (24.6, 1, 10, 0.001)])
+def test_former_stripes_certify(k):
+    r = EllipsoidFamily().certify(Gains(*k), Disturbance(L=PAPER_L, L_dot=None))
+    assert r.certified, r.reason
+    assert r.evidence["verification"]["exact"]
+
+
+def test_d2_candidates_follow_kappa2_and_stay_on_the_lattice():
+    first = [d2_candidates(k)[0] for k in (0.15, 0.006, 0.001, 1.2e-4, 1e-7)]
+    assert first == sorted(first) and first[0] < first[-1]
+    for k in (0.3, 0.00135, 1e-9, 0.0):
+        c = d2_candidates(k)
+        assert len(set(c)) == len(c) >= 3 and all(d in D2_LATTICE for d in c)
+    # the candidate of kappa2 = 0.001 is no longer the old class value 10 (the stripe)
+    nz = Normalisation.of(Gains(24.6, 1, 10, 0.001), PAPER_L)
+    assert float(nz.kappa[1]) > 0.001 and nz.d2 >= 30
