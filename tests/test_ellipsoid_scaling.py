@@ -24,3 +24,10 @@ def test_d2_candidates_follow_kappa2_and_stay_on_the_lattice():
     # the candidate of kappa2 = 0.001 is no longer the old class value 10 (the stripe)
     nz = Normalisation.of(Gains(24.6, 1, 10, 0.001), PAPER_L)
     assert float(nz.kappa[1]) > 0.001 and nz.d2 >= 30
+
+
+def test_alpha_outer_search_finds_a_far_optimum():
+    # alpha1/kappa3 ~ 0.01 is needed here; the former fixed fallbacks (0.5, 0.15, 0.05, 1.5) all failed
+    r = EllipsoidFamily().certify(Gains(1.033, 3.211, 2.394, 0.001026), Disturbance(L=1.936, L_dot=None))
+    assert r.certified, r.reason
+    assert r.certificate.alpha1 / (2.394 / 1.033) < 0.05      # alpha1 k1 / k3 is the normalised ratio

@@ -17,6 +17,7 @@ import numpy as np
 
 from gainsynth.families.ellipsoid_conic import ConicEllipsoidSDP, Form, form_for
 from gainsynth.families.ellipsoid_exact import S0
+from gainsynth.floors import proven_floor_S
 
 __all__ = ["ACCEPT_MARGIN", "forms_for", "sdp_for", "search"]
 
@@ -25,9 +26,9 @@ ACCEPT_MARGIN = 1e-9
 #: Search: alpha1 = r kappa3 with r starting here (the optimum is ~0.7-1.0 over the grid we
 #: measured, see theory.md §II.3), multiplicative steps, at most this many moves.
 R1_DEFAULT = 0.5
-#: alpha1/kappa3 starting points tried in turn when the first fails (measured on a 6 x 6 k1 x k3
-#: grid, k1 5..50, k3 0.1..5: from 0.5 every point certifies; 0.8 missed 14 of them).
-R1_FALLBACKS = (0.15, 0.05, 1.5)
+#: alpha1/kappa3 grid of the outer search when the start fails (the optimum was 0.01 for
+#: k = (1.033, 3.211, 2.394, 0.001026), L = 1.936, where the former fallbacks 0.15, 0.05, 1.5 all failed).
+R1_GRID = tuple(10 ** (-3.5 + 0.5 * j) for j in range(11))
 ALPHA_STEP = 2.0
 ALPHA_MOVES = 4
 #: alpha2 = A2_RATIO kappa2 kappa3 in the 3-state form (the bound is insensitive to it).
@@ -97,12 +98,20 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int) -
     found: dict = {}
 
     keep = [i for i in range(3) if i not in form.p_zero]
+    iw = keep.index(sdp.which)          # the level bounds (P^-1) at this index
+    # proven infeasible below: ||Z|| >= L (level 1), ||S|| >= the proven floor (normalised units,
+    # level = ||S|| / (S0^2 sigma)); the bisection never goes below it
+    if sdp.which == 2:
+        t_floor = 1.0
+    else:
+        f = proven_floor_S(1.0, 1.0, k2, k3, k4)
+        t_floor = (f if f is not None else 0.0) / float(S0 * S0) or 1e-6
 
     def achieved(vals):
-        """(Pt^-1)_33 of the solution itself (<= the level asked for)."""
+        """(Pt^-1)_ww of the solution itself (<= the level asked for)."""
         Pk = vals["Pt"][np.ix_(keep, keep)]
         try:
-            return float(np.linalg.inv(Pk)[-1, -1])
+            return float(np.linalg.inv(Pk)[iw, iw])
         except np.linalg.LinAlgError:
             return math.inf
 
@@ -115,12 +124,13 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int) -
             found[(t, r)] = vals
         return lm, min(t, achieved(vals))
 
-    def root(r, t_hi, lam_hi=None, t_lo=1.0):
+    def root(r, t_hi, lam_hi=None, t_lo=None):
         """Bisection in sqrt(level); a feasible solve moves t_hi to the level it achieved.
 
         (lam*(t) is concave but nearly flat above the root and steep below it, so chords
         converge slowly; the achieved level of a max-margin solution is often far below
         the level asked for.)  t = 1 (||Z|| <= L) is never feasible (proved floor)."""
+        t_lo = t_floor if t_lo is None else t_lo
         if lam_hi is None:
             l_hi, a_hi = lam(t_hi, r)
         else:
@@ -145,14 +155,21 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int) -
                 t_lo = t
         return t_hi, l_hi
 
-    t_best, l_best = root(r1, 1.05 ** 2, t_lo=1.0)
-    for r_try in (R1_DEFAULT, *R1_FALLBACKS):
-        if t_best is not None:
-            break
-        if r_try == r1:
-            continue
-        r1 = r_try
-        t_best, l_best = root(r1, 1.05 ** 2)
+    t_best, l_best = root(r1, max(1.05 ** 2, 1.1 * t_floor))
+    if t_best is None:
+        # outer search: the max margin at the largest level root() tries, on a fixed log grid of
+        # alpha1/kappa3 (the optimum ranged from 0.01 to 1 over the audit box); best r first
+        t_scan = 1.05 ** 2 * 2.0 ** 10
+        scored = []
+        for r_try in R1_GRID:
+            lt, _ = lam(t_scan, r_try)
+            if lt is not None and lt >= LAM_TARGET:
+                scored.append((-lt, r_try))
+        for _, r_try in sorted(scored)[:2]:
+            r1 = r_try
+            t_best, l_best = root(r1, max(1.05 ** 2, 1.1 * t_floor))
+            if t_best is not None:
+                break
     if t_best is None:
         return []
     # alpha1: multiplicative pattern search at a slightly tighter level
