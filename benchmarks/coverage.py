@@ -10,9 +10,14 @@ Samples ``n`` gain sets (seeded) from the audit box: log-uniform k1 in [1, 100],
 Printed: coverage (certified share, per form), every unknown with its reason, and the tightness
 quantiles of the ||S|| and ||Z|| bounds over the strongest attack:
 
-* for every certified set, the *flip* attack (an admissible scalar trajectory: the equilibrium
-  (S, Z) = (0, L e) of xi = -L e, then xi = +L e; integrated with RK4, step halved until the
-  peak changes by < 1e-4 relative) and the proven floors (``gainsynth.floors``);
+* for every certified set, the *relay* attack (an admissible scalar trajectory: from the
+  equilibrium (S, Z) = (0, L e) of xi = -L e, xi = L sign(s1) e, pushing s1 away from 0; its first
+  leg is the proven floor's sign flip), run leg by leg until the maxima settle, integrated by
+  adaptive LSODA with events at s = 0 and repeated at rtol/10 (the smaller value counts), and
+  the proven floors (``gainsynth.floors``).  That state lies in every attracting invariant set,
+  so the run must respect the bounds throughout: exceeding one is a contradiction (listed).
+  Attacks are cached in the user cache (``benchmarks/coverage_attacks.json``; they do not
+  depend on the code under test, so a baseline run reuses them);
 * for every ``attack-every``-th certified set also ``simulation.crosscheck.cross_check(...,
   quick=False)`` (disturbance library, relays, tuned adversary search); a violation there is a
   contradicted certificate and is listed.
@@ -24,8 +29,11 @@ import math
 import statistics
 import sys
 import time
+import json
+from pathlib import Path
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.floors import proven_floor_S, proven_floor_Z
@@ -46,41 +54,71 @@ def sample(n: int, seed: int) -> list:
     return out
 
 
-def _flip_peak(k, L, dt):
-    """Peak of s after xi flips from -L to +L at the equilibrium (s, z) = (0, L) (RK4)."""
+def _relay_legs(k, L, legs, rtol):
+    """Scalar run from the equilibrium (s, z) = (0, L) of xi = -L under the relay xi = L sign(s)
+    (pushing s away from 0; the first leg is the sign-flip scenario of the proven floor).
+    Returns the running maxima of |s| and |z| after each leg (adaptive LSODA, events at s = 0)."""
     k1, k2, k3, k4 = k
 
-    def f(s, z):
-        sg = 1.0 if s > 0 else (-1.0 if s < 0 else 1.0)
-        return (-k1 * math.copysign(math.sqrt(abs(s)), s) - k2 * s + z + L, -k3 * sg - k4 * s)
-    s, z, best = 0.0, L, 0.0
-    t = 0.0
-    while t < 4 * L / k3 + dt:
-        a = f(s, z)
-        b = f(s + dt / 2 * a[0], z + dt / 2 * a[1])
-        c = f(s + dt / 2 * b[0], z + dt / 2 * b[1])
-        d = f(s + dt * c[0], z + dt * c[1])
-        s += dt / 6 * (a[0] + 2 * b[0] + 2 * c[0] + d[0])
-        z += dt / 6 * (a[1] + 2 * b[1] + 2 * c[1] + d[1])
-        t += dt
-        best = max(best, s)
-        if z < 0 and s < best * 0.5:       # past the peak: s only falls from here
+    def f(t, y, sg):
+        s, z = y
+        sgs = 1.0 if s > 0 else (-1.0 if s < 0 else sg)
+        return [-k1 * math.copysign(math.sqrt(abs(s)), s) - k2 * s + z + L * sg, -k3 * sgs - k4 * s]
+    y, sg, t0 = np.array([0.0, L]), 1.0, 0.0
+    smax = zmax = 0.0
+    out = []
+    for _ in range(legs):
+        def ev(t, y, sg=sg):
+            return y[0]
+        ev.terminal, ev.direction = True, -sg
+        T = 50 * (abs(y[1]) + 3 * L) / k3 + 10 * L / k1 ** 2
+        sol = solve_ivp(f, (t0, t0 + T), y, args=(sg,), events=ev, rtol=rtol, atol=1e-14 * (1 + L), method=METHOD,
+                        max_step=T / 200)
+        smax = max(smax, float(np.max(np.abs(sol.y[0]))))
+        zmax = max(zmax, float(np.max(np.abs(sol.y[1]))))
+        out.append((smax, zmax))
+        if sol.status != 1:
             break
-    return best
+        y = sol.y_events[0][0].copy()
+        y[0], t0, sg = 0.0, sol.t_events[0][0], -sg
+    return out
 
 
-def flip_attack(k, L) -> float:
-    """The flip attack's peak ||S||, with the step halved until it settles (1e-4 relative)."""
-    k1 = k[0]
-    dt = min(L / k1 ** 2, L / k[2]) / 50
-    prev = _flip_peak(k, L, dt)
-    for _ in range(6):
-        dt /= 2
-        cur = _flip_peak(k, L, dt)
-        if abs(cur - prev) <= 1e-4 * max(cur, 1e-300):
-            return cur
-        prev = cur
-    return cur
+def relay_attack(k, L, max_legs=16, rtol=1e-8) -> dict:
+    """Peak ||S||, ||Z|| of the relay attack; legs are added until the maxima settle (< 1e-3
+    relative growth over one leg) and the run is repeated with rtol/10: the smaller value is kept."""
+    res = []
+    for rt in (rtol, rtol / 10):
+        legs = _relay_legs(k, L, max_legs, rt)
+        n = len(legs)
+        for m in range(1, len(legs)):
+            a, b = legs[m - 1], legs[m]
+            if b[0] <= a[0] * (1 + 1e-3) and b[1] <= a[1] * (1 + 1e-3):
+                n = m + 1
+                break
+        res.append(legs[n - 1] + (n,))
+    (s1, z1, n1), (s2, z2, _) = res
+    return {"S": min(s1, s2), "Z": max(L, min(z1, z2)), "legs": n1,
+            "rtol_change": max(abs(s1 - s2) / s2, abs(z1 - z2) / z2)}
+
+
+def _attack_cache_path() -> Path:
+    from gainsynth._paths import cache_dir
+    d = cache_dir("benchmarks")
+    return (d if d is not None else Path("/tmp")) / "coverage_attacks.json"
+
+
+_ATTACK_CACHE = _attack_cache_path()
+#: LSODA (stiff near s = 0, where the sqrt term has an unbounded slope): ~100x faster than RK45
+#: at the same rtol, agreeing to 1e-5 on the peaks.
+METHOD = "LSODA"
+
+
+def cached_attack(k, L, cache: dict) -> dict:
+    key = repr((k, L))
+    if key not in cache:
+        cache[key] = relay_attack(k, L)
+    return cache[key]
 
 
 def q(xs, p):
@@ -98,10 +136,12 @@ def main(argv=None) -> None:
     ap.add_argument("--attack-every", type=int, default=0,
                     help="also cross_check(quick=False) every N-th certified set (0: never)")
     ap.add_argument("--budget", type=int, default=20, help="adversary-search budget of the cross-check")
-    ap.add_argument("--no-flip", action="store_true", help="skip the flip attack")
+    ap.add_argument("--no-relay", action="store_true", help="skip the relay attack")
+    ap.add_argument("--no-cache", action="store_true", help="recompute the relay attacks")
     a = ap.parse_args(argv)
     print("command: python benchmarks/coverage.py " + " ".join(sys.argv[1:] if argv is None else argv))
     fam = EllipsoidFamily()
+    cache = {} if a.no_cache or not _ATTACK_CACHE.exists() else json.loads(_ATTACK_CACHE.read_text())
     rows = []
     t_all = time.perf_counter()
     n_cert = 0
@@ -119,8 +159,12 @@ def main(argv=None) -> None:
             fS = proven_floor_S(L, k1, k2, k3, k4)
             row["S_floor"] = fS
             row["Z_floor"] = proven_floor_Z(L)
-            row["S_att"] = max(flip_attack((k1, k2, k3, k4), L) if not a.no_flip else 0.0, fS or 0.0)
-            row["Z_att"] = L               # the equilibrium (0, L e) of xi = -L e
+            att = cached_attack((k1, k2, k3, k4), L, cache) if not a.no_relay else {"S": 0.0, "Z": L}
+            row["S_att"] = max(att["S"], fS or 0.0)
+            row["Z_att"] = att["Z"]            # >= L: the equilibrium (0, L e) of xi = -L e
+            row["relay"] = att
+            if att["S"] > row["S"] * (1 + 5e-3) or att["Z"] > row["Z"] * (1 + 5e-3):
+                row["contradicted"] = f"relay attack {att} exceeds the certified bounds"
             if a.attack_every and (n_cert - 1) % a.attack_every == 0:
                 from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
                 cc = cross_check(g, CertifiedBounds(**r.certificate.bounds_for_crosscheck()), quick=False,
@@ -135,6 +179,9 @@ def main(argv=None) -> None:
               f"{row.get('form') or '':14s} {dt:6.2f}s"
               + (f" S/att={row['S'] / row['S_att']:.3f} Z/att={row['Z'] / row['Z_att']:.3f}" if r.certified else ""),
               flush=True)
+    if not a.no_cache:
+        _ATTACK_CACHE.parent.mkdir(parents=True, exist_ok=True)
+        _ATTACK_CACHE.write_text(json.dumps(cache))
     report(rows, time.perf_counter() - t_all)
 
 
@@ -152,6 +199,10 @@ def report(rows, total) -> None:
     for r in unk:
         k = r["k"]
         print(f"   #{r['i']} k=({k[0]:.6g}, {k[1]:.6g}, {k[2]:.6g}, {k[3]:.6g}) L={r['L']:.6g}: {r['reason']}")
+    contra = [r for r in cert if r.get("contradicted")]
+    print(f"== contradicted by the relay attack: {len(contra)}")
+    for r in contra:
+        print(f"   #{r['i']} {r['k']} L={r['L']}: {r['contradicted']}")
     cc = [r for r in cert if "cc" in r]
     bad = [r for r in cc if r["cc"]["violations"]]
     print(f"== cross-checked (quick=False): {len(cc)}; contradicted: {len(bad)}")
