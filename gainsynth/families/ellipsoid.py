@@ -34,6 +34,7 @@ import numpy as np
 from gainsynth import verify as V
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import MethodResult, Recheck, Verdict, build_options
+from gainsynth.families.ellipsoid_conic import Form
 from gainsynth.families.ellipsoid_certificate import EllipsoidCertificate, certificate_from_exact
 from gainsynth.families.ellipsoid_core import to_array
 from gainsynth.families.ellipsoid_exact import (EXACT_MARGIN, FLOAT_REL_MARGIN, S0, Normalisation,
@@ -45,8 +46,10 @@ from gainsynth.gains import Disturbance, Gains, initial_state
 __all__ = ["EllipsoidFamily", "EllipsoidOptions", "EllipsoidCertificate", "FORM_NAMES",
            "verify_exact_data", "Normalisation", "S0", "_CACHE"]
 
-#: Structures the search may try (``forms_for`` orders them for the gains).
-FORM_NAMES = ("3-state", "energy", "2-state")
+#: Structures the search may try (``forms_for`` orders them for the gains; "gsta" is tried first
+#: when k2 > 0 = k4, theory.md §II.8).
+FORM_NAMES = ("3-state", "energy", "2-state", "gsta")
+GSTA_FORM = Form("gsta")
 
 
 @dataclass(frozen=True)
@@ -115,7 +118,9 @@ class EllipsoidFamily:
         tally = {"n": 0, "sec": 0.0, "exact_checks": 0}
         best = None
         tried = []
-        for d2 in d2_candidates(float(nz.kappa[1])):     # best guess of the s^2 scale first
+        if nz.kappa[1] > 0 and nz.kappa[3] == 0 and (forms is None or "gsta" in forms):
+            best = self._try_gsta(nz, statuses, tally, tried)
+        for d2 in (() if best is not None else d2_candidates(float(nz.kappa[1]))):   # best s^2 scale first
             nzd = dataclasses.replace(nz, d2=d2)
             for form in cands:
                 sdp = sdp_for(form, d2)
@@ -139,12 +144,30 @@ class EllipsoidFamily:
             why = ("no solved point passed the margin and the exact re-check "
                    f"(forms tried: {', '.join(tried) or 'none'})")
             if nz.kappa[1] > 0 and nz.kappa[3] == 0:
-                why += ("; k2 > 0 with k4 = 0 is a known gap of this family: to first order in "
-                        "alpha2 the unweighted (s^2, a) minor needs |p23| > kappa2 p33 while "
-                        "P > 0 needs |p23| < kappa2 p33 (theory.md §II.2b)")
+                why += ("; for k2 > 0 with k4 = 0 only the gsta form can work (the 3-state form has no "
+                        "certificate to first order in alpha2, theory.md §II.2b) and its inner LMI over "
+                        "the region the outer argument needs was not feasible (theory.md §II.8)")
             return self._unknown(why, statuses, t_start, tally)
         cert, report, form = best
         return self._result(gains, disturbance, cert, report, statuses, t_start, tally, x0, form)
+
+    @staticmethod
+    def _try_gsta(nz, statuses, tally, tried):
+        """The generalized-STA form for k2 > 0, k4 = 0 (theory.md §II.8): (cert, report, form) or None."""
+        from gainsynth.families import ellipsoid_gsta as G
+        t0 = time.perf_counter()
+        reg, cands = G.search_gsta(nz.kappa, statuses)
+        tally["sec"] += time.perf_counter() - t0
+        tally["n"] += sum(statuses.values())
+        tried.append("gsta")
+        for _level, alpha, P in cands:
+            tally["exact_checks"] += 1
+            ex = G.exact_gsta(nz.k, nz.L, reg, alpha, P)
+            rep = verify_exact_data(ex)
+            if rep["passed"]:
+                return certificate_from_exact(nz, ex), rep, GSTA_FORM
+            statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
+        return None
 
     def _verify_point(self, nz, form, vals, a1, a2, statuses):
         ex = exact_data(nz, form, vals, a1, a2)
@@ -178,7 +201,8 @@ class EllipsoidFamily:
                              "zero_rows": rep["zero_rows"], "zero_rows_exact": rep["zero_rows_exact"],
                              "min_float_slack": rep["min_float_slack"],
                              "blocks": [b.to_json() for b in rep["float"].blocks]},
-            "multipliers": {"tau": list(cert.tau), "N1": cert.N1.tolist(), "N2": cert.N2.tolist()},
+            "multipliers": ({"tau": list(cert.tau), "N1": cert.N1.tolist(), "N2": cert.N2.tolist()}
+                            if cert.N1 is not None else None),
             "exact": {"P": V.fractions_to_json(to_array(ex["P"])),
                       "alpha1": str(ex["alpha1"]), "alpha2": str(ex["alpha2"]),
                       "tau": [str(t) for t in ex["tau"]], "L": str(ex["L"]), "form": cert.form},
@@ -187,13 +211,24 @@ class EllipsoidFamily:
             "solver_seconds": tally["sec"],
             "seconds": time.perf_counter() - t_start,
         }
-        if x0 is not None:
+        if cert.form == "gsta":
+            ev["objective"] = "level of (P^-1)_22 of the gsta P (Z bound)"
+            ev["gsta"] = {"P_normalised": V.fractions_to_json(to_array(ex["P"])), "alpha": str(ex["alpha"]),
+                          "sbar": str(ex["sbar"]), "outer": {n: str(v) for n, v in ex["outer"].items()},
+                          "region_S": float(ex["sbar"]) ** 2 * (float(ex["L"]) / float(ex["k"][0])) ** 2}
+        if x0 is not None and cert.form == "gsta":
+            ev["entry"] = {"note": "gsta form: the entry time is only bounded once the trajectory is in the "
+                                   "LMI region (after the outer phase, theory.md II.8); not reported"}
+        elif x0 is not None:
             S0v, Z0v = np.asarray(x0[:3]), np.asarray(x0[3:])
             ev["entry"] = {"V0": cert.V(S0v, Z0v), "level": 1.01,
                            "T_entry": cert.entry_time(S0v, Z0v, 1.01),
                            "note": "time after which V <= 1.01; inside, ||Z|| <= sqrt(1.01)*Z_norm"}
         rate = ("V' <= -alpha1 ||S||^(-1/2) (V - 1) (alpha2 = 0: finite entry time, no exponential "
                 "Lemma 1 estimate)" if cert.alpha2 == 0 else "V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1)")
+        if cert.form == "gsta":
+            rate = ("V = [phi(S); Z]'P[phi(S); Z], phi(S) = (||S||^(-1/2) + k2/k1) S; every trajectory enters "
+                    "the region where V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1) (energy argument) and keeps it")
         reason = (f"Certified ({cert.form} form): {{V <= 1}} is invariant and attracting for every "
                   f"||xi|| <= {dist.L:.4g}; ultimately ||Z|| <= {cert.Z_norm:.4g} and ||S|| <= "
                   f"{cert.S_norm:.4g} ({cert.S_bound_kind} bound); {rate}. Re-checked in float and exactly.")

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -35,11 +36,15 @@ class EllipsoidCertificate:
     N2: np.ndarray | None = None
     gains: tuple = ()
     exact: dict = field(default_factory=dict, repr=False)
+    #: gsta form: P of V = [phi(S); Z]' (P2 (x) I3) [phi(S); Z], phi(S) = (||S||^-1/2 + k2/k1) S.
+    P2: np.ndarray | None = None
 
     def _P_reduced(self) -> np.ndarray:
         """P on the coordinates the form uses ((s, a) for the 2-state form)."""
         if self.form == "2-state":
             return self.P[np.ix_((0, 2), (0, 2))]
+        if self.form == "gsta" and self.P2 is not None:
+            return self.P2          # V >= lam_min(P2)(||phi||^2 + ||Z||^2) >= lam_min ||S||
         return self.P
 
     @property
@@ -66,6 +71,10 @@ class EllipsoidCertificate:
         # bound, which is ultimate (valid once ||S|| is below it): the simulator checks each
         # with its own meaning.
         # The 2-state form's P has a zero s^2 row/column; V stays positive definite in (S, Z).
+        if self.form == "gsta":
+            # P here has rank 2 (V is positive definite in (S, Z) through phi, but the simulator's
+            # validate_P wants P > 0 or the 2-state pattern): the steady-window bounds are attacked.
+            return {"L": self.L, "S_norm": self.S_norm, "Z_norm": self.Z_norm}
         out = {"L": self.L, "S_norm": self.S_direct, "Z_norm": self.Z_norm,
                "P": self.P.tolist(), "gamma": self.alpha2 if self.alpha2 > 0 else None,
                "beta": self.alpha2 if self.alpha2 > 0 else None}
@@ -81,7 +90,12 @@ class EllipsoidCertificate:
         """Lemma 1 data.  With alpha2 > 0: V' + gamma V <= beta outside {V <= 1}, gamma = beta =
         alpha2.  With alpha2 = 0 (energy / 2-state forms) gamma = beta = 0: the exponential
         estimate (57)/(59) is not available; the r^(-1/2) weight gives a finite entry time."""
-        base = {"gamma": self.alpha2, "beta": self.alpha2, "alpha1": self.lam_min,
+        if self.form == "gsta":
+            return {"gamma": 0.0, "beta": 0.0, "available": False,
+                    "note": ("gsta form: V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1) holds on the LMI region "
+                             "||S|| <= r_region, which every trajectory enters and keeps after a first phase "
+                             "(theory.md II.8); no envelope from t = 0 is claimed.")}
+        base: dict[str, Any] = {"gamma": self.alpha2, "beta": self.alpha2, "alpha1": self.lam_min,
                 "alpha2": self.lam_max, "available": self.alpha2 > 0}
         if self.alpha2 > 0:
             base["note"] = ("V' + gamma V <= beta holds outside {V <= 1}; envelope (59) "
@@ -110,6 +124,15 @@ def certificate_from_exact(nz: Normalisation, ex: dict) -> EllipsoidCertificate:
 
     def f(M):
         return np.array([[float(v) for v in r] for r in M])
+    if ex.get("form") == "gsta":
+        from gainsynth.families.ellipsoid_gsta import physical_P3
+        k1, k2, L = float(nz.k[0]), float(nz.k[1]), float(nz.L)
+        D = np.diag([k1 / L, 1 / L])
+        return EllipsoidCertificate(P=physical_P3(ex["P"], k1, k2, L), alpha1=float(ex["alpha1"]),
+                                    alpha2=float(ex["alpha2"]), S_norm=b["S"], Z_norm=b["Z"], L=L,
+                                    S_bound_kind=b["kind"], S_direct=b["S_direct"], S_cascade=b["S_cascade"],
+                                    gains=tuple(float(x) for x in nz.k), exact=ex, form="gsta",
+                                    P2=D @ f(ex["P"]) @ D)
     return EllipsoidCertificate(P=f(ex["P"]), alpha1=float(ex["alpha1"]), alpha2=float(ex["alpha2"]),
                                 S_norm=b["S"], Z_norm=b["Z"], L=float(nz.L), S_bound_kind=b["kind"],
                                 S_direct=b["S_direct"], S_cascade=b["S_cascade"],

@@ -239,6 +239,9 @@ def verify_exact_data(ex: dict) -> dict:
     ``ex["zero_rows"]`` (block -> row indices, optional) lists rows the certificate's form makes
     identically zero: they are proved to be exactly zero, and the margin checks run on the rest.
     """
+    if ex.get("form") == "gsta":
+        from gainsynth.families.ellipsoid_gsta import verify_gsta_data
+        return verify_gsta_data(ex)
     k = ex["k"]
     zero = {n: tuple(v) for n, v in (ex.get("zero_rows") or {}).items()}
     if ex.get("P_zero_rows"):
@@ -295,6 +298,9 @@ def bounds_from_P(ex: dict, k, Lq: Fraction) -> dict:
     ||S|| <= sqrt((P^-1)_22) (from zeta_2 = S): the smaller is the direct bound.  For the 2-state
     form (zero s^2 row/column) the inverse is that of the 2x2 block on (s, a).  Cascade:
     k1 r^(1/2) + k2 r = Zmax + L."""
+    if ex.get("form") == "gsta":
+        from gainsynth.families.ellipsoid_gsta import gsta_bounds
+        return gsta_bounds(ex, k, Lq)
     P = ex["P"]
     if P[1][1] == 0 and P[0][1] == 0 and P[1][2] == 0:
         a, b, d = P[0][0], P[0][2], P[2][2]
