@@ -25,11 +25,11 @@ quantiles of the ||S|| and ||Z|| bounds over the strongest attack:
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import statistics
 import sys
 import time
-import json
 from pathlib import Path
 
 import numpy as np
@@ -139,6 +139,8 @@ def main(argv=None) -> None:
     ap.add_argument("--no-relay", action="store_true", help="skip the relay attack")
     ap.add_argument("--no-cache", action="store_true", help="recompute the relay attacks")
     a = ap.parse_args(argv)
+    # this file is named like the ``coverage`` package numba imports: keep its folder off the path
+    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
     print("command: python benchmarks/coverage.py " + " ".join(sys.argv[1:] if argv is None else argv))
     fam = EllipsoidFamily()
     cache = {} if a.no_cache or not _ATTACK_CACHE.exists() else json.loads(_ATTACK_CACHE.read_text())
