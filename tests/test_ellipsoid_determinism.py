@@ -6,9 +6,13 @@ from gainsynth.gains import Disturbance, Gains
 def test_bounds_do_not_depend_on_call_order():
     fam = EllipsoidFamily()
     d = Disturbance()
-    sets = [(30, 0, 0.5, 0.001), (5, 1, 1, 0.1), (30, 1, 0.5, 0.001)]
-    first = {k: fam.certify(Gains(*k), d).certificate.Z_norm for k in sets}
-    again = {k: fam.certify(Gains(*k), d).certificate.Z_norm for k in reversed(sets)}
+    sets = [(30, 0, 0.5, 0.001), (5, 1, 1, 0.1), (30, 1, 0.5, 0.001), (10, 2, 5, 0), (30, 2, 3, 0.001)]
+
+    def bounds(k):
+        c = fam.certify(Gains(*k), d).certificate
+        return c.Z_norm, c.S_norm
+    first = {k: bounds(k) for k in sets}
+    again = {k: bounds(k) for k in reversed(sets)}
     assert first == again
 
 

@@ -31,3 +31,12 @@ def test_alpha_outer_search_finds_a_far_optimum():
     r = EllipsoidFamily().certify(Gains(1.033, 3.211, 2.394, 0.001026), Disturbance(L=1.936, L_dot=None))
     assert r.certified, r.reason
     assert r.certificate.alpha1 / (2.394 / 1.033) < 0.05      # alpha1 k1 / k3 is the normalised ratio
+
+
+def test_no_stripe_across_the_former_class_boundary():
+    """Neighbouring gain sets across kappa2 = 0.001 .. 0.002 (the old d2 = 10 class) all certify."""
+    fam, d = EllipsoidFamily(), Disturbance(L=PAPER_L, L_dot=None)
+    for k1 in (24.5, 26, 28, 29, 30, 31, 32, 33, 34, 35):
+        for k2 in (1.0, 1.5, 2.0):
+            r = fam.certify(Gains(k1, k2, 3, 0.001), d)
+            assert r.certified, (k1, k2, r.reason)
