@@ -50,6 +50,10 @@ __all__ = ["EllipsoidFamily", "EllipsoidOptions", "EllipsoidCertificate", "FORM_
 #: when k2 > 0 = k4, theory.md §II.8).
 FORM_NAMES = ("3-state", "energy", "2-state", "gsta")
 GSTA_FORM = Form("gsta")
+#: A certificate with ||Z|| > LOOSE_Z L gets up to LOOSE_TRIES more s^2 scales (the bound can depend
+#: on d2 by 10-20 % for kappa2 < 1e-4, e.g. k = (26.09, 0.0606, 0.317, 0.0321), L = 0.516).
+LOOSE_Z = 1.12
+LOOSE_TRIES = 3
 
 
 @dataclass(frozen=True)
@@ -120,26 +124,29 @@ class EllipsoidFamily:
         tried = []
         if nz.kappa[1] > 0 and nz.kappa[3] == 0 and (forms is None or "gsta" in forms):
             best = self._try_gsta(nz, statuses, tally, tried)
-        for d2 in (() if best is not None else d2_candidates(float(nz.kappa[1]))):   # best s^2 scale first
+        # pass 1: every (s^2 scale, form) from the alpha1 start only; pass 2: with the outer alpha1 grid
+        # (a far alpha1 certifies, but looser than the start at a better-scaled d2: try that first)
+        plan = [(d2, form, outer) for outer in (False, True) for d2 in d2_candidates(float(nz.kappa[1]))
+                for form in cands]
+        for d2, form, outer in (() if best is not None else plan):
             nzd = dataclasses.replace(nz, d2=d2)
-            for form in cands:
-                sdp = sdp_for(form, d2)
-                n0, s0 = sdp.n_solves, sdp.solver_seconds
-                pts = search(nzd, form, sdp, statuses, bisect_steps)
-                tally["n"] += sdp.n_solves - n0
-                tally["sec"] += sdp.solver_seconds - s0
-                got = None
-                for _level, a1, a2, vals in pts:         # best float point first
-                    tally["exact_checks"] += 1
-                    got = self._verify_point(nzd, form, vals, a1, a2, statuses)
-                    if got is not None:
-                        break
-                tried.append(f"{form.name} (d2 = {d2})")
+            sdp = sdp_for(form, d2)
+            n0, s0 = sdp.n_solves, sdp.solver_seconds
+            pts = search(nzd, form, sdp, statuses, bisect_steps, outer=outer)
+            tally["n"] += sdp.n_solves - n0
+            tally["sec"] += sdp.solver_seconds - s0
+            got = None
+            for _level, a1, a2, vals in pts:         # best float point first
+                tally["exact_checks"] += 1
+                got = self._verify_point(nzd, form, vals, a1, a2, statuses)
                 if got is not None:
-                    best = got + (form,)
-                    break                                  # forms are ordered best first
-            if best is not None:
-                break
+                    break
+            tried.append(f"{form.name} (d2 = {d2}{', alpha grid' if outer else ''})")
+            if got is not None:
+                best = got + (form,)
+                break                                  # the plan is ordered best first
+        if best is not None and best[0].form != "gsta" and best[0].Z_norm > LOOSE_Z * float(nz.L):
+            best = self._tighter(nz, best, plan, statuses, tally, bisect_steps)
         if best is None:
             why = ("no solved point passed the margin and the exact re-check "
                    f"(forms tried: {', '.join(tried) or 'none'})")
@@ -150,6 +157,31 @@ class EllipsoidFamily:
             return self._unknown(why, statuses, t_start, tally)
         cert, report, form = best
         return self._result(gains, disturbance, cert, report, statuses, t_start, tally, x0, form)
+
+    def _tighter(self, nz, best, plan, statuses, tally, bisect_steps):
+        """A loose-looking certificate (||Z|| > LOOSE_Z L): try the next s^2 scales of the same form
+        (start alpha1 only, at most LOOSE_TRIES) and keep the smallest ||Z|| (fixed order)."""
+        form = best[2]
+        d2_used = best[0].exact.get("d2_used")
+        n = 0
+        for d2, f, outer in plan:
+            if outer or f is not form or d2 == d2_used or n >= LOOSE_TRIES:
+                continue
+            n += 1
+            nzd = dataclasses.replace(nz, d2=d2)
+            sdp = sdp_for(form, d2)
+            n0, s0 = sdp.n_solves, sdp.solver_seconds
+            pts = search(nzd, form, sdp, statuses, bisect_steps, outer=False)
+            tally["n"] += sdp.n_solves - n0
+            tally["sec"] += sdp.solver_seconds - s0
+            for _level, a1, a2, vals in pts:
+                tally["exact_checks"] += 1
+                got = self._verify_point(nzd, form, vals, a1, a2, statuses)
+                if got is not None:
+                    if got[0].Z_norm < best[0].Z_norm:
+                        best = got + (form,)
+                    break
+        return best
 
     @staticmethod
     def _try_gsta(nz, statuses, tally, tried):

@@ -94,7 +94,7 @@ def d2_candidates(kappa2: float) -> tuple:
     else:
         j0 = 2
     j0 = min(max(j0, 0), n - 1)
-    order = [j0, j0 + 1, j0 - 1, j0 + 2, j0 - 2]
+    order = [j0, j0 + 1, j0 - 1, j0 + 2, j0 - 2, j0 - 3, j0 - 4]
     return tuple(D2_LATTICE[j] for j in dict.fromkeys(min(max(j, 0), n - 1) for j in order))
 
 
@@ -433,7 +433,7 @@ def exact_data(nz: Normalisation, form: Form, vals: dict, a1: float, a2: float) 
             "fw": ph["fw"], "fu": ph["fu"],
             "P_scale": (nz.sh * dz[0], nz.sh * nz.sh * dz[1], nz.L),
             "form": form.name, "zero_rows": {n: list(r) for n, r in form.zero},
-            "P_zero_rows": list(form.p_zero),
+            "P_zero_rows": list(form.p_zero), "d2_used": nz.d2,
             "normalised": {"Pt": Pt, "c": c, "tau": tau, "alpha1": a1q, "alpha2": a2q}}
 
 def recheck_data(data: dict, gains: Gains, disturbance: Disturbance) -> tuple[bool, str]:

@@ -69,7 +69,7 @@ def forms_for(kappa) -> list:
 
 
 
-def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int) -> list:
+def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, outer: bool = True) -> list:
     """Float candidates ``(level, a1, a2, vals)``, best (smallest level) first.
 
     Bisection (in sqrt(level)) on the level t of (P^-1)_33 for the concave increasing
@@ -88,6 +88,8 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int) -
         Solver status tally, updated in place.
     iters : int
         Bisection steps per level search.
+    outer : bool
+        When the start alpha1/kappa3 = 0.5 fails, also score the fixed alpha1 grid (else give up).
     """
     kap = [float(x) for x in nz.kappa]
     k2, k3, k4 = kap[1], kap[2], kap[3]
@@ -156,7 +158,7 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int) -
         return t_hi, l_hi
 
     t_best, l_best = root(r1, max(1.05 ** 2, 1.1 * t_floor))
-    if t_best is None:
+    if t_best is None and outer:
         # outer search: the max margin at the largest level root() tries, on a fixed log grid of
         # alpha1/kappa3 (the optimum ranged from 0.01 to 1 over the audit box); best r first
         t_scan = 1.05 ** 2 * 2.0 ** 10
