@@ -24,9 +24,12 @@ def _V(P, S, Z):
 
 
 def _split(P, k, S, Z, xi, a1=0.0, a2=0.0, tau=(0, 0, 0, 0), L2=0.0):
-    r = np.linalg.norm(S); s = math.sqrt(r); u = S / r
+    r = np.linalg.norm(S)
+    s = math.sqrt(r)
+    u = S / r
     a, b = u @ Z, u @ xi
-    Zp = Z - a * u; xp = xi - b * u
+    Zp = Z - a * u
+    xp = xi - b * u
     x = np.array([1, s, s * s, a, b, s * b])
     Qw, Qu, Piw, Piu = (np.array(M, float) for M in ellipsoid_forms(k, L2, a1, a2, P, tau))
     zp = np.linalg.norm(Zp)
@@ -45,7 +48,8 @@ def test_split_vs_finite_differences():
     rng = np.random.default_rng(0)
     g = Gains(*PAPER_GAINS)
     for _ in range(20):
-        A = rng.normal(size=(3, 3)); P = A @ A.T + np.eye(3)
+        A = rng.normal(size=(3, 3))
+        P = A @ A.T + np.eye(3)
         S, Z, xi = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
         h = 1e-6
         dS, dZ = rhs(S, Z, xi, g)
@@ -58,7 +62,8 @@ def test_multipliers_vanish_identically():
     rng = np.random.default_rng(1)
     B = multiplier_basis(X_EXPS_ELLIPSOID)
     c = rng.normal(size=len(B))
-    N1 = np.array(combine(B, list(c), 0), float); N2 = np.array(combine(B, list(c), 1), float)
+    N1 = np.array(combine(B, list(c), 0), float)
+    N2 = np.array(combine(B, list(c), 1), float)
     for _ in range(50):
         r, a, b = rng.uniform(1e-3, 10), rng.normal(), rng.normal()
         s = math.sqrt(r)
