@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from fractions import Fraction
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -159,14 +160,19 @@ class EllipsoidFamily:
         return self._result(gains, disturbance, cert, report, statuses, t_start, tally, x0, form)
 
     def _tighter(self, nz, best, plan, statuses, tally, bisect_steps):
-        """A loose-looking certificate (||Z|| > LOOSE_Z L): try the next s^2 scales of the same form
-        (start alpha1 only, at most LOOSE_TRIES) and keep the smallest ||Z|| (fixed order)."""
+        """A loose-looking certificate (||Z|| > LOOSE_Z L): try other s^2 scales of the same form (the
+        former class value first, then the plan's order; start alpha1 only, at most LOOSE_TRIES) and
+        keep the smallest ||Z|| (fixed order: deterministic)."""
         form = best[2]
-        d2_used = best[0].exact.get("d2_used")
+        tried = {best[0].exact.get("d2_used")}
+        k2 = float(nz.kappa[1])
+        legacy = Fraction(1 if k2 >= 0.01 else (10 if k2 >= 0.001 else 100))   # the former d2 classes
+        order = [legacy] + [d2 for d2, f, outer in plan if not outer and f is form]
         n = 0
-        for d2, f, outer in plan:
-            if outer or f is not form or d2 == d2_used or n >= LOOSE_TRIES:
+        for d2 in order:
+            if d2 in tried or n >= LOOSE_TRIES:
                 continue
+            tried.add(d2)
             n += 1
             nzd = dataclasses.replace(nz, d2=d2)
             sdp = sdp_for(form, d2)
