@@ -10,6 +10,7 @@ however clever, can do better than the floor.
 """
 from __future__ import annotations
 
+import math
 
 __all__ = ["proven_floor_S", "proven_floor_Z"]
 

@@ -361,9 +361,9 @@ def add_floors(result: MethodResult, gains: Gains, disturbance: Disturbance) -> 
         return
     fS = proven_floor_S(disturbance.L, *gains.as_tuple())
     fZ = proven_floor_Z(disturbance.L)
-    b["S_floor"] = fS if fS > 0 else None
+    b["S_floor"] = fS if fS is not None and fS > 0 else None
     b["Z_floor"] = fZ
-    if fS > 0 and b.get("S_norm") is not None:
+    if b["S_floor"] is not None and b.get("S_norm") is not None:
         b["S_over_floor"] = b["S_norm"] / fS
     if b.get("Z_norm") is not None:
         b["Z_over_floor"] = b["Z_norm"] / fZ

@@ -99,7 +99,7 @@ def search_gains(disturbance: Disturbance, *, k_bounds: dict, target_S: float | 
             raise BadInputError("target_S must be > 0")
         corner = {n: bounds[n][1] for n in NAMES}
         floor = proven_floor_S(disturbance.L, **corner)
-        if target_S < floor:
+        if floor is not None and target_S < floor:
             return SearchResult(False, f"target ||S|| <= {target_S:.3g} is unreachable: with gains "
                                 f"at most ({', '.join(f'{corner[n]:g}' for n in NAMES)}) an admissible "
                                 f"disturbance (||xi|| = L, one sign flip) provably drives ||S|| to "
