@@ -122,7 +122,7 @@ class EllipsoidFamily:
             cands = [f for f in cands if f.name in forms]
         tally = {"n": 0, "sec": 0.0, "exact_checks": 0}
         best = None
-        tried = []
+        tried: list[str] = []
         if nz.kappa[1] > 0 and nz.kappa[3] == 0 and (forms is None or "gsta" in forms):
             best = self._try_gsta(nz, statuses, tally, tried)
         # pass 1: every (s^2 scale, form) from the alpha1 start only; pass 2: with the outer alpha1 grid
