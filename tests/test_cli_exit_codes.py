@@ -65,3 +65,10 @@ def test_console_script_reports_internal_error_as_3():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 3 and "internal error: ZeroDivisionError" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("k", [("1e-300", 1, "1e-300", 0), ("1e300", 1, "1e300", 1)])
+def test_extreme_gains_are_an_honest_unknown_not_a_crash(run_cli, k):
+    code, out, err = run_cli("certify", "--k", *k, "--no-sim")
+    assert code == 1 and "Traceback" not in out + err and "internal error" not in err
+    assert "ellipsoid    unknown" in out and "prop1        infeasible" in out

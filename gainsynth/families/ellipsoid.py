@@ -89,6 +89,26 @@ class EllipsoidOptions:
             object.__setattr__(self, "forms", want)
 
 
+#: Normalised gains beyond this (or below its inverse, when non-zero) cannot be posed to the
+#: float SDP: the solver's data would overflow or vanish.
+KAPPA_RANGE = 1e100
+
+
+def _unrepresentable(gains: Gains, L: float) -> str:
+    """Why the normalised gains cannot be posed to the float SDP, or "" when they can."""
+    k1, k2, k3, k4 = gains.as_fractions()
+    Lq = Fraction(L)
+    kappa = {"kappa2 = k2 L/k1^2": k2 * Lq / k1**2, "kappa3 = k3/k1^2": k3 / k1**2,
+             "kappa4 = k4 L^2/k1^4": k4 * Lq**2 / k1**4, "L/k1": Lq / k1}
+    for name, q in kappa.items():
+        if q != 0 and not (1 / KAPPA_RANGE <= abs(q) <= KAPPA_RANGE):
+            digits = len(str(abs(q.numerator))) - len(str(q.denominator))
+            return (f"the normalised gain {name} is about 1e{digits}, outside the range "
+                    f"[1e-100, 1e100] the float SDP can represent; rescale the problem (time or "
+                    f"units) so that the gains are of moderate size")
+    return ""
+
+
 class EllipsoidFamily:
     """Attractive invariant ellipsoid for the bounded disturbance ||xi|| <= L."""
 
@@ -115,6 +135,9 @@ class EllipsoidFamily:
         opts = build_options(EllipsoidOptions, self.name, options)
         x0, bisect_steps, forms = opts.x0, opts.bisect_steps, opts.forms
         t_start = time.perf_counter()
+        out_of_range = _unrepresentable(gains, disturbance.L)
+        if out_of_range:
+            return self._unknown(out_of_range, {}, t_start, {"n": 0, "sec": 0.0, "exact_checks": 0})
         nz = Normalisation.of(gains, disturbance.L)
         statuses: dict = {}
         cands = forms_for(nz.kappa)
