@@ -15,7 +15,8 @@ import typer
 def report(
     out: Path = typer.Argument(..., help="A sweep directory (holds sweep.json and results.jsonl)."),
     slice_at: list[str] | None = typer.Option(
-        None, "--slice", help="NAME=VALUE: fix a swept quantity not on a heatmap's axes (nearest grid value); "
+        None, "--slice", metavar="NAME=VALUE",
+        help="Fix a swept quantity not on a heatmap's axes (nearest grid value); "
                               "default: best over it. Repeatable."),
     top: int = typer.Option(10, "--top", help="Number of best gain sets listed."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (files, counts, contradictions)."),

@@ -32,7 +32,7 @@ def sweep(
     grid: Path | None = typer.Option(None, "--grid",
         help="TOML grid file (k1..k4, L, L_dot, methods, [options]); command-line ranges override it."),
     out: Path = typer.Option(..., "--out", "-o", help="Output directory (results.jsonl, sweep.json, report)."),
-    method: list[str] | None = typer.Option(None, "--method", "-m",
+    method: list[str] | None = typer.Option(None, "--method", "-m", metavar="METHOD",
         help="prop1, ellipsoid, finite-time or all (repeatable; default all)."),
     require: str | None = typer.Option(None, "--require",
         help="Method whose verdict marks a point as passed (default ellipsoid)."),
