@@ -153,18 +153,7 @@ class EllipsoidFamily:
         plan = [(d2, form, outer) for outer in (False, True) for d2 in d2_candidates(float(nz.kappa[1]))
                 for form in cands]
         for d2, form, outer in (() if best is not None else plan):
-            nzd = dataclasses.replace(nz, d2=d2)
-            sdp = sdp_for(form, d2)
-            n0, s0 = sdp.n_solves, sdp.solver_seconds
-            pts = search(nzd, form, sdp, statuses, bisect_steps, outer=outer)
-            tally["n"] += sdp.n_solves - n0
-            tally["sec"] += sdp.solver_seconds - s0
-            got = None
-            for _level, a1, a2, vals in pts:         # best float point first
-                tally["exact_checks"] += 1
-                got = self._verify_point(nzd, form, vals, a1, a2, statuses)
-                if got is not None:
-                    break
+            got = self._certify_at(nz, form, d2, outer, statuses, tally, bisect_steps)
             tried.append(f"{form.name} (d2 = {d2}{', alpha grid' if outer else ''})")
             if got is not None:
                 best = got + (form,)
@@ -197,20 +186,26 @@ class EllipsoidFamily:
                 continue
             tried.add(d2)
             n += 1
-            nzd = dataclasses.replace(nz, d2=d2)
-            sdp = sdp_for(form, d2)
-            n0, s0 = sdp.n_solves, sdp.solver_seconds
-            pts = search(nzd, form, sdp, statuses, bisect_steps, outer=False)
-            tally["n"] += sdp.n_solves - n0
-            tally["sec"] += sdp.solver_seconds - s0
-            for _level, a1, a2, vals in pts:
-                tally["exact_checks"] += 1
-                got = self._verify_point(nzd, form, vals, a1, a2, statuses)
-                if got is not None:
-                    if got[0].Z_norm < best[0].Z_norm:
-                        best = got + (form,)
-                    break
+            got = self._certify_at(nz, form, d2, False, statuses, tally, bisect_steps)
+            if got is not None and got[0].Z_norm < best[0].Z_norm:
+                best = got + (form,)
         return best
+
+    def _certify_at(self, nz, form, d2, outer, statuses, tally, bisect_steps):
+        """Search ``form`` at the s^2 scale ``d2`` and exact-check its float candidates, best
+        first; the first that re-checks as ``(certificate, report)``, else None."""
+        nzd = dataclasses.replace(nz, d2=d2)
+        sdp = sdp_for(form, d2)
+        n0, s0 = sdp.n_solves, sdp.solver_seconds
+        pts = search(nzd, form, sdp, statuses, bisect_steps, outer=outer)
+        tally["n"] += sdp.n_solves - n0
+        tally["sec"] += sdp.solver_seconds - s0
+        for _level, a1, a2, vals in pts:         # best float point first
+            tally["exact_checks"] += 1
+            got = self._verify_point(nzd, form, vals, a1, a2, statuses)
+            if got is not None:
+                return got
+        return None
 
     @staticmethod
     def _try_gsta(nz, statuses, tally, tried):
