@@ -24,16 +24,17 @@ This module never certifies anything: its output is a float candidate that
 from __future__ import annotations
 
 import hashlib
+import io
 import math
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from gainsynth._io import atomic_write
 from gainsynth._paths import cache_dir
-
+from gainsynth.errors import BadInputError
 from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
                                               multiplier_basis)
 
@@ -197,11 +198,11 @@ def _cache_save(key: str, parts, names: tuple = BLOCKS) -> None:
         d.mkdir(parents=True, exist_ok=True)
         arrays = {f"{name}:{n}": part[n] for name, part in zip(("C0", "Cm", "G0", "Gm"), parts)
                   for n in names}
-        tmp = d / f".conic-{key}.{os.getpid()}.tmp.npz"
-        np.savez(tmp, **arrays)
-        os.replace(tmp, d / f"conic-{key}.npz")     # atomic: concurrent workers are fine
-    except OSError:
-        pass
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        atomic_write(d / f"conic-{key}.npz", buf.getvalue(), fsync=False)   # concurrent workers are fine
+    except (OSError, BadInputError):
+        pass                                        # a cache that cannot be written is no cache
 
 
 # ---- the shared machinery: bilinear block models, svec rows, one Clarabel call ----------
