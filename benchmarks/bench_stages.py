@@ -28,7 +28,7 @@ from gainsynth.families import ellipsoid as E  # noqa: E402
 from gainsynth.families import ellipsoid_conic as C  # noqa: E402
 from gainsynth.families import finite_time as FT  # noqa: E402
 from gainsynth.families import prop1 as P1  # noqa: E402
-from gainsynth.gains import Disturbance, Gains  # noqa: E402
+from gainsynth.gains import DisturbanceBound, Gains  # noqa: E402
 from gainsynth.sweep import GridSpec, run_chunk  # noqa: E402
 
 ACC: dict = {}
@@ -90,7 +90,7 @@ def main(argv=None) -> None:
     for p in GridSpec.build({"k1": f"5:50:{n1}", "k3": f"0.1:5:log{n3}"}, "ellipsoid").points():
         log.clear()
         g = Gains(*p.gains)
-        res = E.EllipsoidFamily().certify(g, Disturbance(p.values["L"], p.values["L_dot"]))
+        res = E.EllipsoidFamily().certify(g, DisturbanceBound(p.values["L"], p.values["L_dot"]))
         k = next((i for i, r in enumerate(log) if r != log[0]), len(log))
         first.append(k)
         total.append(len(log))

@@ -157,7 +157,7 @@ def timed_sweep(spec: GridSpec, label: str, kind: str, workers: int, tmp: Path) 
 
 def naive_loop(spec: GridSpec, tmp: Path) -> dict:
     from gainsynth.pipeline import flat_options, run_methods
-    from gainsynth.gains import Disturbance, Gains
+    from gainsynth.gains import DisturbanceBound, Gains
     pts = list(spec.points())
     _warm(list(spec.methods), spec.require, spec.options)      # symbolic proofs etc. stay cached
     per: dict[str, list[float]] = {m: [] for m in spec.methods}
@@ -169,7 +169,7 @@ def naive_loop(spec: GridSpec, tmp: Path) -> dict:
     for p in pts:
         dropped.update(drop_compiled_problems())
         g = Gains(*p.gains)
-        d = Disturbance(p.values["L"], p.values["L_dot"])
+        d = DisturbanceBound(p.values["L"], p.values["L_dot"])
         for m in spec.methods:
             t = time.perf_counter()
             run_methods(g, d, methods=(m,), require=m, options=flat_options(spec.options, (m,), strict=False))

@@ -37,7 +37,7 @@ from scipy.integrate import solve_ivp
 
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.floors import proven_floor_S, proven_floor_Z
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 
 
 def sample(n: int, seed: int) -> list:
@@ -150,7 +150,7 @@ def main(argv=None) -> None:
     for i, (k1, k2, k3, k4, L) in enumerate(sample(a.n, a.seed)):
         g = Gains(k1, k2, k3, k4)
         t0 = time.perf_counter()
-        r = fam.certify(g, Disturbance(L=L, L_dot=None))
+        r = fam.certify(g, DisturbanceBound(L=L, L_dot=None))
         dt = time.perf_counter() - t0
         row = {"i": i, "k": (k1, k2, k3, k4), "L": L, "verdict": str(r.verdict), "sec": dt,
                "form": r.evidence.get("form"), "reason": r.reason}

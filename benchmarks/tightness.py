@@ -11,7 +11,7 @@ import argparse
 import time
 
 from gainsynth.pipeline import run_methods
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
 
 GAIN_SETS = [(30, 1, 0.5, 0.001), (10, 1, 0.5, 0.01), (30, 2, 2, 0.01), (5, 1, 1, 0.1), (30, 0, 0.5, 0),
@@ -22,7 +22,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--budget", type=int, default=60, help="adversary-search budget per objective")
     a = ap.parse_args()
-    d = Disturbance.with_defaults()
+    d = DisturbanceBound.with_defaults()
     print(f"command: python benchmarks/tightness.py --budget {a.budget}    (L = {d.L:.4f})")
     print(f"{'gains':<22} {'form':<8} {'S cert':>9} {'S sim':>9} {'S/sim':>6} {'S/floor':>7} "
           f"{'Z cert':>7} {'Z sim':>7} {'Z/sim':>6} {'Z/floor':>7} {'viol':>4} {'s':>5}")

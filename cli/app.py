@@ -67,8 +67,8 @@ def parse_gains(k):
 
 def disturbance_bound(L, L_dot):
     """The disturbance bounds from ``--L`` / ``--L-dot`` (paper's defaults where omitted)."""
-    from gainsynth.gains import Disturbance
-    return Disturbance.with_defaults(L, L_dot)
+    from gainsynth.gains import DisturbanceBound
+    return DisturbanceBound.with_defaults(L, L_dot)
 
 
 def _float_option(name: str, value: str | None) -> float | None:
@@ -110,7 +110,7 @@ def certify(
                                        help="prop1: decay rate gamma > 0 (default 1)."),
     beta: float | None = typer.Option(None, "--beta", metavar="BETA", help="prop1: beta > 0 (default 1)."),
     L: str | None = typer.Option(None, "--L", metavar="L",
-                                 help="Disturbance bound ||xi|| <= L (default: paper's 0.35*sqrt(3))."),
+                                 help="DisturbanceBound bound ||xi|| <= L (default: paper's 0.35*sqrt(3))."),
     L_dot: str | None = typer.Option(None, "--L-dot", metavar="L_DOT",
                                      help="Bound ||xi'|| <= L_dot (default: paper's 0.35*3.5*sqrt(3))."),
     x0: tuple[float, float, float, float, float, float] | None = typer.Option(
@@ -173,7 +173,7 @@ def explain(
     gamma: float | None = typer.Option(None, "--gamma", metavar="GAMMA",
                                        help="prop1: decay rate gamma > 0 (default 1)."),
     beta: float | None = typer.Option(None, "--beta", metavar="BETA", help="prop1: beta > 0 (default 1)."),
-    L: str | None = typer.Option(None, "--L", metavar="L", help="Disturbance bound (default: paper's)."),
+    L: str | None = typer.Option(None, "--L", metavar="L", help="DisturbanceBound bound (default: paper's)."),
     L_dot: str | None = typer.Option(None, "--L-dot", metavar="L_DOT", help="Bound on ||xi'|| (default: paper's)."),
 ) -> None:
     """Print the derivation and the proof with your gains substituted."""

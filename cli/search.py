@@ -51,10 +51,10 @@ def search(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Find certified gains (ellipsoid) that are best for a target; each one verified exactly."""
-    from gainsynth.gains import Disturbance
+    from gainsynth.gains import DisturbanceBound
     from gainsynth.search import search_gains
 
-    dist = Disturbance.with_defaults(L, L_dot)
+    dist = DisturbanceBound.with_defaults(L, L_dot)
     for flag, value in (("--best", best), ("--budget", budget)):
         if value < 1:
             raise BadInputError(f"{flag} must be >= 1, got {value}")

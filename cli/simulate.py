@@ -106,7 +106,7 @@ def simulate(
                                        help="Maximum integration step in seconds (default: the circuit's, "
                                             "0.001 for 'paper')."),
     disturbance: str | None = typer.Option(None, "--disturbance",
-                                              help="Disturbance preset: 'paper' (0.35 sin 3.5t per axis) or "
+                                              help="DisturbanceBound preset: 'paper' (0.35 sin 3.5t per axis) or "
                                                    "'none' (default: the circuit's)."),
     gains: str | None = typer.Option(None, "--gains",
                                         help="Super-twisting gains 'k1,k2,k3,k4' with k1, k3 > 0 and k2, k4 >= 0, "

@@ -27,7 +27,7 @@ def sweep(
     k2: str | None = typer.Option(None, "--k2", help=f"k2: {_RANGE_HELP}."),
     k3: str | None = typer.Option(None, "--k3", help=f"k3: {_RANGE_HELP}."),
     k4: str | None = typer.Option(None, "--k4", help=f"k4: {_RANGE_HELP}."),
-    L: str | None = typer.Option(None, "--L", help=f"Disturbance bound ||xi|| <= L: {_RANGE_HELP}."),
+    L: str | None = typer.Option(None, "--L", help=f"DisturbanceBound bound ||xi|| <= L: {_RANGE_HELP}."),
     L_dot: str | None = typer.Option(None, "--L-dot", help=f"Bound ||xi'|| <= L_dot: {_RANGE_HELP}."),
     grid: Path | None = typer.Option(None, "--grid",
         help="TOML grid file (k1..k4, L, L_dot, methods, [options]); command-line ranges override it."),

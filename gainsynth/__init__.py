@@ -14,7 +14,7 @@ Certify and verify
 Options (one frozen dataclass per method)
     EllipsoidOptions, FiniteTimeOptions, Prop1Options
 Value types
-    Gains, Disturbance (the bounds ||xi|| <= L, ||xi'|| <= L_dot)
+    Gains, DisturbanceBound (the bounds ||xi|| <= L, ||xi'|| <= L_dot)
 Explore
     run_sweep, GridSpec, search_gains, simulate, cross_check, CertifiedBounds, run_circuit
 Errors
@@ -39,7 +39,7 @@ __version__ = "0.1.0"
 
 from gainsynth.errors import BadInputError, CrossCheckViolation, GainsynthError  # noqa: E402
 from gainsynth.families.base import MethodResult, Recheck, Verdict  # noqa: E402
-from gainsynth.gains import Disturbance, Gains  # noqa: E402
+from gainsynth.gains import DisturbanceBound, Gains  # noqa: E402
 from gainsynth.pipeline import CertifyReport, certify  # noqa: E402
 
 #: Public names loaded on first use: name -> module.
@@ -60,7 +60,7 @@ _LAZY = {
 }
 
 __all__ = ["__version__", "certify", "CertifyReport", "MethodResult", "Verdict", "Recheck", "Gains",
-           "Disturbance", "GainsynthError", "BadInputError", "CrossCheckViolation", *_LAZY]
+           "DisturbanceBound", "GainsynthError", "BadInputError", "CrossCheckViolation", *_LAZY]
 
 
 def __getattr__(name: str) -> Any:

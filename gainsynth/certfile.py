@@ -30,7 +30,7 @@ from gainsynth import __version__
 from gainsynth._io import atomic_write, check_writable
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import Recheck, Verdict
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 
 __all__ = ["FORMAT", "digest", "certificate_payload", "save_certificate", "load_certificate",
            "rederive", "MethodCheck", "CertificateCheck", "verify_certificate"]
@@ -127,7 +127,7 @@ def load_certificate(path: str | Path) -> dict:
     return doc
 
 
-def rederive(method: str, data: Any, gains: Gains, disturbance: Disturbance) -> Recheck:
+def rederive(method: str, data: Any, gains: Gains, disturbance: DisturbanceBound) -> Recheck:
     """The verdict that ``method``'s stored ``data`` supports on its own (exact, no solver).
 
     Parameters
@@ -216,12 +216,12 @@ class CertificateCheck:
                 f"{self.required_verdict.value}, problems={len(self.problems)}, passed={self.passed})")
 
 
-def _subject(doc: dict, path: Path) -> tuple[Gains, Disturbance]:
+def _subject(doc: dict, path: Path) -> tuple[Gains, DisturbanceBound]:
     try:
         kq = tuple(Fraction(str(doc["gains_exact"][k])) for k in GAIN_NAMES)
         gains = Gains(*(float(q) for q in kq))
         d = doc["disturbance"]
-        dist = Disturbance(L=float(d["L"]), L_dot=None if d.get("L_dot") is None else float(d["L_dot"]))
+        dist = DisturbanceBound(L=float(d["L"]), L_dot=None if d.get("L_dot") is None else float(d["L_dot"]))
     except (KeyError, ValueError, ZeroDivisionError, TypeError, OverflowError) as exc:
         raise BadInputError(f"{path}: bad gains or disturbance ({exc})") from None
     if gains.as_fractions() != kq:

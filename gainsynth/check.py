@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from gainsynth.errors import BadInputError, GainsynthError
-from gainsynth.gains import Disturbance, Gains, nonnegative, positive
+from gainsynth.gains import DisturbanceBound, Gains, nonnegative, positive
 
 #: ``max_<field>`` limits: field name in the method's key numbers, method that reports it, label.
 LIMITS = {
@@ -65,7 +65,7 @@ class GainSetSpec:
 
     name: str
     gains: Gains
-    disturbance: Disturbance
+    disturbance: DisturbanceBound
     require: str
     methods: tuple[str, ...]
     limits: dict[str, float]
@@ -250,7 +250,7 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
                     dist_args[f] = positive(f, _number(raw[f]))
                 except BadInputError as exc:
                     raise bad(f, str(exc)) from None
-        disturbance = Disturbance.with_defaults(dist_args.get("L"), dist_args.get("L_dot"))
+        disturbance = DisturbanceBound.with_defaults(dist_args.get("L"), dist_args.get("L_dot"))
         try:
             require = resolve_methods(raw.get("require", "ellipsoid"))[0] if isinstance(
                 raw.get("require", "ellipsoid"), str) else None

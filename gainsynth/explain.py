@@ -4,7 +4,7 @@ from __future__ import annotations
 import sympy as sp
 
 from gainsynth import symbolic
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 
 
 def _mat(M) -> str:
@@ -13,7 +13,7 @@ def _mat(M) -> str:
     return "\n".join("    [ " + "  ".join(x.rjust(w) for x in r) + " ]" for r in rows)
 
 
-def explain_prop1(gains: Gains, disturbance: Disturbance, *, gamma: float = 1.0, beta: float = 1.0) -> str:
+def explain_prop1(gains: Gains, disturbance: DisturbanceBound, *, gamma: float = 1.0, beta: float = 1.0) -> str:
     from gainsynth.families.prop1_lmi import structural_proof, witness
 
     dec = symbolic.paper_decomposition()

@@ -124,8 +124,8 @@ class Gains:
 
 
 @dataclass(frozen=True)
-class Disturbance:
-    """Disturbance assumptions: ||xi|| <= L (bounded) and optionally ||xi_dot|| <= L_dot.
+class DisturbanceBound:
+    """The disturbance assumptions: ||xi|| <= L (bounded) and optionally ||xi_dot|| <= L_dot.
 
     Defaults are the paper's sinusoid 0.35 sin(3.5 t) on each axis.
     """
@@ -140,7 +140,7 @@ class Disturbance:
             object.__setattr__(self, "L_dot", positive("L_dot", self.L_dot))
 
     @classmethod
-    def with_defaults(cls, L: float | None = None, L_dot: float | None = None) -> Disturbance:
+    def with_defaults(cls, L: float | None = None, L_dot: float | None = None) -> DisturbanceBound:
         """Fill missing values with the paper's and remember which were defaulted."""
         d: list[str] = []
         if L is None:

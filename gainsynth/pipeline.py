@@ -15,7 +15,7 @@ from typing import Any
 from gainsynth import __version__
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import CertificateFamily, MethodResult, Verdict, build_options
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 
 __all__ = ["FAMILIES", "ALL_METHODS", "DEFAULT_REQUIRE", "family", "resolve_methods", "resolve_require",
            "method_options", "flat_options", "FLAT_OPTIONS", "CertifyReport", "certify", "run_methods",
@@ -194,7 +194,7 @@ class CertifyReport:
     Attributes
     ----------
     gains : Gains
-    disturbance : Disturbance
+    disturbance : DisturbanceBound
         The assumed bounds ``L`` (and ``L_dot``).
     results : dict of str to MethodResult
         One result per method run, in run order.
@@ -208,7 +208,7 @@ class CertifyReport:
     """
 
     gains: Gains
-    disturbance: Disturbance
+    disturbance: DisturbanceBound
     results: dict[str, MethodResult]
     required: str
     cross_check: dict = field(default_factory=dict)
@@ -268,7 +268,7 @@ def as_gains(gains: Any) -> Gains:
     return Gains.from_sequence(seq)
 
 
-def run_methods(gains: Gains, disturbance: Disturbance, *, methods: Sequence[str] | str = "all",
+def run_methods(gains: Gains, disturbance: DisturbanceBound, *, methods: Sequence[str] | str = "all",
                 require: str | None = None, options: Mapping[str, Any] | None = None,
                 cross_check: bool = False) -> CertifyReport:
     """Run ``methods`` on ``gains`` under ``disturbance``; the engine behind :func:`certify`.
@@ -276,7 +276,7 @@ def run_methods(gains: Gains, disturbance: Disturbance, *, methods: Sequence[str
     Parameters
     ----------
     gains : Gains
-    disturbance : Disturbance
+    disturbance : DisturbanceBound
     methods : str or sequence of str
         ``"all"`` or method names.
     require : str, optional
@@ -346,11 +346,11 @@ def certify(gains: Any, *, L: float | None = None, L_dot: float | None = None,
     names = resolve_methods(methods)
     if require is None and len(names) == 1:
         require = names[0]
-    return run_methods(g, Disturbance.with_defaults(L, L_dot), methods=names, require=require,
+    return run_methods(g, DisturbanceBound.with_defaults(L, L_dot), methods=names, require=require,
                        options=options, cross_check=sim)
 
 
-def add_floors(result: MethodResult, gains: Gains, disturbance: Disturbance) -> None:
+def add_floors(result: MethodResult, gains: Gains, disturbance: DisturbanceBound) -> None:
     """Attach the proven floors (no certificate can go below) and certified/floor ratios.
 
     A floor that comes out 0 says nothing and is reported as ``None`` ("no floor").
@@ -369,7 +369,7 @@ def add_floors(result: MethodResult, gains: Gains, disturbance: Disturbance) -> 
         b["Z_over_floor"] = b["Z_norm"] / fZ
 
 
-def run_cross_check(gains: Gains, disturbance: Disturbance, results: dict[str, MethodResult],
+def run_cross_check(gains: Gains, disturbance: DisturbanceBound, results: dict[str, MethodResult],
                     options: Mapping[str, Any] | None = None) -> dict:
     """Attack every certified claim by adversarial simulation (quick mode).
 

@@ -17,7 +17,7 @@ import numpy as np
 from gainsynth.errors import BadInputError
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.floors import proven_floor_S
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 
 
 NAMES = ("k1", "k2", "k3", "k4")
@@ -78,7 +78,7 @@ def _check_bounds(k_bounds: dict, fixed: dict) -> dict:
     return out
 
 
-def search_gains(disturbance: Disturbance, *, k_bounds: dict, target_S: float | None = None,
+def search_gains(disturbance: DisturbanceBound, *, k_bounds: dict, target_S: float | None = None,
                  minimise: str = "S", fixed: dict | None = None, n_best: int = 3,
                  budget: int = 40, grid_points: int = 3) -> SearchResult:
     """Find certified gains minimising the certified bound on ||S|| (or ||Z||).

@@ -4,7 +4,7 @@ import sys
 import numpy as np
 import pytest
 
-from gainsynth.gains import Disturbance, Gains, PAPER_GAINS
+from gainsynth.gains import DisturbanceBound, Gains, PAPER_GAINS
 
 
 @pytest.fixture
@@ -13,8 +13,8 @@ def paper_gains() -> Gains:
 
 
 @pytest.fixture
-def paper_disturbance() -> Disturbance:
-    return Disturbance.with_defaults()
+def paper_disturbance() -> DisturbanceBound:
+    return DisturbanceBound.with_defaults()
 
 
 @pytest.fixture

@@ -87,9 +87,9 @@ def test_finite_time_infeasibility_is_rechecked(run_cli, tmp_path):
 def ellipsoid_cert(tmp_path_factory):
     from gainsynth.certfile import save_certificate
     from gainsynth.pipeline import run_methods
-    from gainsynth.gains import Disturbance, Gains
+    from gainsynth.gains import DisturbanceBound, Gains
     path = tmp_path_factory.mktemp("cert") / "ellipsoid.json"
-    save_certificate(run_methods(Gains(30, 1, 0.5, 0.001), Disturbance.with_defaults(), methods="ellipsoid"), path)
+    save_certificate(run_methods(Gains(30, 1, 0.5, 0.001), DisturbanceBound.with_defaults(), methods="ellipsoid"), path)
     return path.read_text()
 
 

@@ -4,13 +4,13 @@ import dataclasses
 import pytest
 
 from gainsynth.pipeline import run_methods
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
 
 
 @pytest.fixture(scope="module")
 def paper_report():
-    return run_methods(Gains(30, 1, 0.5, 0.001), Disturbance.with_defaults(), methods="ellipsoid",
+    return run_methods(Gains(30, 1, 0.5, 0.001), DisturbanceBound.with_defaults(), methods="ellipsoid",
                    cross_check=True)
 
 
@@ -68,6 +68,6 @@ def test_a_finite_time_violation_fails_the_report(monkeypatch):
         return real(gains, dataclasses.replace(claim, T_bound_per_unit_zeta0=claim.T_bound_per_unit_zeta0 / 50,
                                                eps=claim.eps * 30), **kw)
     monkeypatch.setattr(crosscheck, "cross_check_finite_time", shrunk)
-    rep = pipeline.run_methods(Gains(30, 1, 5, 0.001), Disturbance.with_defaults(), methods="finite-time",
+    rep = pipeline.run_methods(Gains(30, 1, 5, 0.001), DisturbanceBound.with_defaults(), methods="finite-time",
                                cross_check=True)
     assert rep["finite-time"].certified and rep.violations > 0 and not rep.passed

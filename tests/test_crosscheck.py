@@ -159,9 +159,9 @@ def test_two_state_P_is_accepted_and_a_scaled_one_is_flagged():
     """The 2-state form's P (zero S row/column) is checked like any other: a valid one passes,
     one scaled up by 10 (ellipsoid too small) is flagged."""
     from gainsynth.families.ellipsoid import EllipsoidFamily
-    from gainsynth.gains import Disturbance
+    from gainsynth.gains import DisturbanceBound
     g = Gains(30, 0, 0.5, 0)
-    r = EllipsoidFamily().certify(g, Disturbance(L=PAPER_L, L_dot=None))
+    r = EllipsoidFamily().certify(g, DisturbanceBound(L=PAPER_L, L_dot=None))
     assert r.certified and r.evidence["form"] == "2-state"
     b = r.certificate.bounds_for_crosscheck()
     assert cross_check(g, CertifiedBounds(**b)).violations == []

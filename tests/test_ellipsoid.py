@@ -9,12 +9,12 @@ from gainsynth.families.ellipsoid import (EllipsoidFamily, EllipsoidCertificate,
 from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_forms,
                                               multiplier_basis, multiplier_residual)
 from gainsynth.families.ellipsoid_symbolic import check_split
-from gainsynth.gains import Disturbance, Gains, PAPER_GAINS, PAPER_L
+from gainsynth.gains import DisturbanceBound, Gains, PAPER_GAINS, PAPER_L
 
 
 @pytest.fixture(scope="module")
 def paper():
-    return EllipsoidFamily().certify(Gains(*PAPER_GAINS), Disturbance())
+    return EllipsoidFamily().certify(Gains(*PAPER_GAINS), DisturbanceBound())
 
 
 def _V(P, S, Z):
@@ -111,7 +111,7 @@ def test_tampered_certificate_fails(paper):
 def test_k2_positive_k4_zero_is_never_falsely_certified():
     # known gap (theory.md §II.2b): no structure of this family is strictly feasible to first
     # order; whatever the verdict, a certificate must carry the exact re-check
-    r = EllipsoidFamily().certify(Gains(30, 1, 0.5, 0), Disturbance())
+    r = EllipsoidFamily().certify(Gains(30, 1, 0.5, 0), DisturbanceBound())
     if r.certified:
         assert r.evidence["verification"]["exact"] is True
     else:

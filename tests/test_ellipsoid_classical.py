@@ -8,7 +8,7 @@ import pytest
 from gainsynth.closed_loop import rhs
 from gainsynth.families.ellipsoid import EllipsoidFamily, verify_exact_data
 from gainsynth.families.ellipsoid_core import ellipsoid_forms
-from gainsynth.gains import Disturbance, Gains, PAPER_L
+from gainsynth.gains import DisturbanceBound, Gains, PAPER_L
 
 CASES = [((30, 0, 0.5, 0), "2-state"), ((30, 0, 0.5, 0.001), "energy"), ((5, 0, 1, 0), "2-state"),
          ((1, 0, 0.1, 0), "2-state")]
@@ -17,7 +17,7 @@ CASES = [((30, 0, 0.5, 0), "2-state"), ((30, 0, 0.5, 0.001), "energy"), ((5, 0, 
 @pytest.fixture(scope="module")
 def results():
     fam = EllipsoidFamily()
-    return {k: fam.certify(Gains(*k), Disturbance()) for k, _ in CASES}
+    return {k: fam.certify(Gains(*k), DisturbanceBound()) for k, _ in CASES}
 
 
 @pytest.mark.parametrize("k,form", CASES)

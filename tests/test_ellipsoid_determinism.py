@@ -1,11 +1,11 @@
 """A verdict and its bounds must not depend on what the process certified before."""
 from gainsynth.families.ellipsoid import EllipsoidFamily
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 
 
 def test_bounds_do_not_depend_on_call_order():
     fam = EllipsoidFamily()
-    d = Disturbance()
+    d = DisturbanceBound()
     sets = [(30, 0, 0.5, 0.001), (5, 1, 1, 0.1), (30, 1, 0.5, 0.001), (10, 2, 5, 0), (30, 2, 3, 0.001)]
 
     def bounds(k):
@@ -19,7 +19,7 @@ def test_bounds_do_not_depend_on_call_order():
 def test_paper_case_gets_the_lemma1_exponential_estimate():
     """With k2, k4 > 0 the 3-state form (alpha2 > 0) is preferred: Lemma 1 constants exist."""
     from gainsynth.lemma1 import lemma1_envelope
-    r = EllipsoidFamily().certify(Gains(30, 1, 0.5, 0.001), Disturbance())
+    r = EllipsoidFamily().certify(Gains(30, 1, 0.5, 0.001), DisturbanceBound())
     lem = r.evidence["lemma1"]
     assert r.evidence["form"] == "3-state" and lem["available"]
     assert lem["gamma"] == lem["beta"] == r.evidence["alpha2"] > 0

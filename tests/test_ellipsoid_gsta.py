@@ -10,7 +10,7 @@ from gainsynth.closed_loop import rhs
 from gainsynth.families.base import Verdict
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.families.ellipsoid_gsta import outer_constants, verify_gsta_data
-from gainsynth.gains import Disturbance, Gains, PAPER_L
+from gainsynth.gains import DisturbanceBound, Gains, PAPER_L
 
 CASES = [((30, 1, 0.5, 0), PAPER_L), ((10, 2, 5, 0), 1.0)]
 
@@ -18,7 +18,7 @@ CASES = [((30, 1, 0.5, 0), PAPER_L), ((10, 2, 5, 0), 1.0)]
 @pytest.fixture(scope="module", params=CASES, ids=["paper-k4=0", "10-2-5-0"])
 def res(request):
     k, L = request.param
-    r = EllipsoidFamily().certify(Gains(*k), Disturbance(L=L, L_dot=None))
+    r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None))
     return k, L, r
 
 
@@ -33,7 +33,7 @@ def test_k4_zero_is_certified_by_the_gsta_form(res):
 
 def test_certificate_data_round_trip_and_tampering(res):
     k, L, r = res
-    fam, g, d = EllipsoidFamily(), Gains(*k), Disturbance(L=L, L_dot=None)
+    fam, g, d = EllipsoidFamily(), Gains(*k), DisturbanceBound(L=L, L_dot=None)
     data = fam.certificate_data(r, g, d)
     assert fam.verify_data(data, g, d).verdict is Verdict.CERTIFIED
     import copy
@@ -52,7 +52,7 @@ def test_certificate_data_round_trip_and_tampering(res):
     assert fam.verify_data(bad, g, d).verdict is Verdict.UNKNOWN
     # other gains, larger L: refused
     assert fam.verify_data(data, Gains(k[0], k[1] * 2, k[2], 0), d).verdict is Verdict.UNKNOWN
-    assert fam.verify_data(data, g, Disturbance(L=L * 1.01, L_dot=None)).verdict is Verdict.UNKNOWN
+    assert fam.verify_data(data, g, DisturbanceBound(L=L * 1.01, L_dot=None)).verdict is Verdict.UNKNOWN
 
 
 def _V(c, S, Z):
@@ -152,6 +152,6 @@ def test_gsta_outer_premises_are_enforced():
 @pytest.mark.slow
 def test_cross_check_cannot_beat_the_gsta_bounds():
     from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
-    r = EllipsoidFamily().certify(Gains(10, 2, 5, 0), Disturbance(L=1.0, L_dot=None))
+    r = EllipsoidFamily().certify(Gains(10, 2, 5, 0), DisturbanceBound(L=1.0, L_dot=None))
     cc = cross_check(Gains(10, 2, 5, 0), CertifiedBounds(**r.certificate.bounds_for_crosscheck()), quick=True)
     assert not cc.violations

@@ -4,13 +4,13 @@ import pytest
 
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.families.ellipsoid_exact import D2_LATTICE, Normalisation, d2_candidates
-from gainsynth.gains import Disturbance, Gains, PAPER_L
+from gainsynth.gains import DisturbanceBound, Gains, PAPER_L
 
 
 @pytest.mark.parametrize("k", [(30, 2, 3, 0.001), (31, 2, 1, 0.001), (30, 1.5, 2, 0.001),
                                (24.6, 1, 10, 0.001)])
 def test_former_stripes_certify(k):
-    r = EllipsoidFamily().certify(Gains(*k), Disturbance(L=PAPER_L, L_dot=None))
+    r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=PAPER_L, L_dot=None))
     assert r.certified, r.reason
     assert r.evidence["verification"]["exact"]
 
@@ -28,14 +28,14 @@ def test_d2_candidates_follow_kappa2_and_stay_on_the_lattice():
 
 def test_alpha_outer_search_finds_a_far_optimum():
     # alpha1/kappa3 ~ 0.01 is needed here; the former fixed fallbacks (0.5, 0.15, 0.05, 1.5) all failed
-    r = EllipsoidFamily().certify(Gains(1.033, 3.211, 2.394, 0.001026), Disturbance(L=1.936, L_dot=None))
+    r = EllipsoidFamily().certify(Gains(1.033, 3.211, 2.394, 0.001026), DisturbanceBound(L=1.936, L_dot=None))
     assert r.certified, r.reason
     assert r.certificate.alpha1 / (2.394 / 1.033) < 0.05      # alpha1 k1 / k3 is the normalised ratio
 
 
 def test_no_stripe_across_the_former_class_boundary():
     """Neighbouring gain sets across kappa2 = 0.001 .. 0.002 (the old d2 = 10 class) all certify."""
-    fam, d = EllipsoidFamily(), Disturbance(L=PAPER_L, L_dot=None)
+    fam, d = EllipsoidFamily(), DisturbanceBound(L=PAPER_L, L_dot=None)
     for k1 in (24.5, 26, 28, 29, 30, 31, 32, 33, 34, 35):
         for k2 in (1.0, 1.5, 2.0):
             r = fam.certify(Gains(k1, k2, 3, 0.001), d)

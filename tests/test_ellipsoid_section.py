@@ -6,7 +6,7 @@ import pytest
 
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.families.ellipsoid_exact import bounds_from_P, section_cascade
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 
 
 def _a_max(P, s):
@@ -25,7 +25,7 @@ def _a_max(P, s):
                                         ((1.229, 0, 6.836, 0.1044), 2.415)])
 def cert(request):
     k, L = request.param
-    r = EllipsoidFamily().certify(Gains(*k), Disturbance(L=L, L_dot=None))
+    r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None))
     assert r.certified
     return k, L, r.certificate
 

@@ -4,11 +4,11 @@ import pytest
 from gainsynth.closed_loop import rhs
 from gainsynth.families.base import Verdict
 from gainsynth.families.finite_time import FiniteTimeFamily, necessary_condition
-from gainsynth.gains import Disturbance, Gains, PAPER_GAINS
+from gainsynth.gains import DisturbanceBound, Gains, PAPER_GAINS
 
 
 def test_paper_case_infeasible_with_reason():
-    r = FiniteTimeFamily().certify(Gains(*PAPER_GAINS), Disturbance())
+    r = FiniteTimeFamily().certify(Gains(*PAPER_GAINS), DisturbanceBound())
     assert r.verdict is Verdict.INFEASIBLE
     assert "not finitely convergent" in r.reason
     assert r.evidence["verdict"] == "infeasible" and r.evidence["reason"]
@@ -31,7 +31,7 @@ def test_necessary_condition_simulation():
 
 
 def test_certified_when_k3_large():
-    r = FiniteTimeFamily().certify(Gains(3, 1, 2, 0.5), Disturbance(L=0.5, L_dot=1.0),
+    r = FiniteTimeFamily().certify(Gains(3, 1, 2, 0.5), DisturbanceBound(L=0.5, L_dot=1.0),
                                    {"x0": ([1, 0, 0], [0, 0, 0])})
     assert r.certified, r.reason
     assert r.evidence["verification"]["exact"] is True

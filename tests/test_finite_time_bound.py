@@ -2,14 +2,14 @@
 import numpy as np
 
 from gainsynth.pipeline import run_methods
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 from gainsynth.simulation import disturbances as dist
 from gainsynth.simulation.sliding import simulate
 
 
 def test_S_reaches_zero_before_the_certified_T_bound():
     g = Gains(3, 1, 2, 0.5)
-    d = Disturbance(L=0.3, L_dot=1.0)
+    d = DisturbanceBound(L=0.3, L_dot=1.0)
     S0, Z0 = np.array([0.5, 0, 0]), np.array([0, 0.3, 0])
     r = run_methods(g, d, methods="finite-time", options={"finite-time": {"x0": (*S0, *Z0)}}).results["finite-time"]
     assert r.certified

@@ -48,8 +48,8 @@ def test_floor_is_monotone_in_each_gain():
 @pytest.mark.parametrize("k", GAINS[:3])
 def test_no_certified_bound_is_below_the_floors(k):
     from gainsynth.families.ellipsoid import EllipsoidFamily
-    from gainsynth.gains import Disturbance, Gains
-    r = EllipsoidFamily().certify(Gains(*k), Disturbance(L=PAPER_L, L_dot=None))
+    from gainsynth.gains import DisturbanceBound, Gains
+    r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=PAPER_L, L_dot=None))
     assert r.certified
     assert r.certificate.S_norm >= proven_floor_S(PAPER_L, *k)
     assert r.certificate.Z_norm >= proven_floor_Z(PAPER_L)

@@ -9,7 +9,7 @@ import pytest
 
 import gainsynth
 from gainsynth.pipeline import FAMILIES, family, run_methods
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 
 #: A non-default value for every option of every family.
 NON_DEFAULT = {
@@ -45,14 +45,14 @@ def test_options_for_a_method_not_run_are_refused():
 
 @pytest.fixture(scope="module")
 def baseline():
-    rep = run_methods(GAINS, Disturbance.with_defaults(), methods="all")
+    rep = run_methods(GAINS, DisturbanceBound.with_defaults(), methods="all")
     assert rep["finite-time"].certified and rep["ellipsoid"].certified
     return {n: r.verdict for n, r in rep.results.items()}
 
 
 @pytest.mark.parametrize("owner, option", [(m, o) for m, opts in NON_DEFAULT.items() for o in opts])
 def test_an_option_changes_no_other_methods_verdict(baseline, owner, option):
-    rep = run_methods(GAINS, Disturbance.with_defaults(), methods="all",
+    rep = run_methods(GAINS, DisturbanceBound.with_defaults(), methods="all",
                       options={owner: {option: NON_DEFAULT[owner][option]}})
     for name, r in rep.results.items():
         if name != owner:

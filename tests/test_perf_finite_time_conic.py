@@ -16,7 +16,7 @@ from gainsynth.families import finite_time as FT
 from gainsynth.families.base import Verdict
 from gainsynth.families.ellipsoid_core import (X_EXPS_FINITE_TIME, combine, finite_time_blocks,
                                               multiplier_basis, rho_free_basis)
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -65,7 +65,7 @@ def test_conic_optimum_matches_the_cvxpy_model(k, Ld):
     status, vals = FT._sdp().solve(g, Ld)
     assert status == "Solved"
     assert vals["eps"] == pytest.approx(_cvxpy_reference_eps(g, Ld), rel=1e-4, abs=1e-8)
-    r = FT.FiniteTimeFamily().certify(g, Disturbance(0.5, Ld))
+    r = FT.FiniteTimeFamily().certify(g, DisturbanceBound(0.5, Ld))
     assert r.certified and r.evidence["verification"]["exact"] is True
     assert FT.verify_finite_time(r.certificate)["passed"]
 
@@ -102,21 +102,21 @@ def test_structural_obstruction_holds_for_random_data(k2, k4):
 def test_classical_sta_reason_is_actionable_and_warning_free():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        r = FT.FiniteTimeFamily().certify(Gains(30, 0, 0.5, 0), Disturbance(L=0.5, L_dot=0.4))
+        r = FT.FiniteTimeFamily().certify(Gains(30, 0, 0.5, 0), DisturbanceBound(L=0.5, L_dot=0.4))
     assert r.verdict is Verdict.UNKNOWN
     assert "k2 > 0" in r.reason and "user_limit" not in r.reason
 
 
 def test_k3_equal_to_L_dot_gives_a_reason():
     Ld = 2.1217622392718742
-    r = FT.FiniteTimeFamily().certify(Gains(10, 1, Ld, 0.1), Disturbance(L=0.5, L_dot=Ld))
+    r = FT.FiniteTimeFamily().certify(Gains(10, 1, Ld, 0.1), DisturbanceBound(L=0.5, L_dot=Ld))
     assert r.verdict is Verdict.UNKNOWN
     assert "re-check: ." not in r.reason
     assert "increase k3" in r.reason
 
 
 def test_recheck_failures_always_name_the_failed_condition():
-    r = FT.FiniteTimeFamily().certify(Gains(3, 1, 2, 0.5), Disturbance(L=0.5, L_dot=1.0))
+    r = FT.FiniteTimeFamily().certify(Gains(3, 1, 2, 0.5), DisturbanceBound(L=0.5, L_dot=1.0))
     assert r.certified
     bad = dict(r.certificate, eps=Fraction(-1, 10**6))
     rep = FT.verify_finite_time(bad)

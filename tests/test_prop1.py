@@ -12,7 +12,7 @@ from gainsynth.families.base import Verdict
 from gainsynth.families.prop1 import Prop1Family, solve_prop1
 from gainsynth.families.prop1_lmi import (Prop1Data, descriptor_lmi, kron_full, null_vector, numeric_lmi,
                                           structural_proof, witness)
-from gainsynth.gains import Disturbance, Gains, PAPER_L
+from gainsynth.gains import DisturbanceBound, Gains, PAPER_L
 
 
 def _random_P(rng, m):
@@ -103,7 +103,7 @@ def test_prop1_infeasible_with_verified_witness_for_random_gains(ints, den):
     A, _ = symbolic.numeric_patterns(g.as_tuple())
     v = np.array([float(x) for x in w.v])
     assert np.linalg.norm(A[0] @ v) <= 1e-9 * max(1.0, np.linalg.norm(v)) * max(1.0, np.abs(A[0]).max())
-    r = Prop1Family().certify(g, Disturbance(L=1.0, L_dot=None), {"gamma": 0.3})
+    r = Prop1Family().certify(g, DisturbanceBound(L=1.0, L_dot=None), {"gamma": 0.3})
     assert r.verdict is Verdict.INFEASIBLE
 
 

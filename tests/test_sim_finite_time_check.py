@@ -8,13 +8,13 @@ import pytest
 
 from gainsynth.pipeline import run_methods
 from gainsynth.errors import BadInputError
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 from gainsynth.simulation.crosscheck import FiniteTimeClaim, cross_check_finite_time
 from gainsynth.simulation.pointwise import worst_case_vdot_finite_time
 from gainsynth.simulation.sliding import lyapunov_V
 
 GAINS = Gains(3, 1, 2, 0.5)
-DIST = Disturbance(L=0.3, L_dot=1.0)
+DIST = DisturbanceBound(L=0.3, L_dot=1.0)
 X0 = (0.5, 0.0, 0.0, 0.0, 0.3, 0.0)
 
 

@@ -184,7 +184,7 @@ class CircuitResult:
 
     @property
     def disturbances(self):
-        """Disturbance ``xi(t)`` at the samples, shape ``(N+1, 3)`` (computed on demand)."""
+        """DisturbanceBound ``xi(t)`` at the samples, shape ``(N+1, 3)`` (computed on demand)."""
         return self.options.disturbance(self.t)
 
     @property

@@ -69,7 +69,7 @@ class SinusoidalDisturbance:
     """Per-axis matched disturbance signal ``xi_i(t) = A_i sin(w_i t + phi_i) + b_i``.
 
     This is the signal the simulated vehicle feels.  It is not the bound
-    assumption ``||xi|| <= L`` of the certificates (:class:`gainsynth.gains.Disturbance`);
+    assumption ``||xi|| <= L`` of the certificates (:class:`gainsynth.gains.DisturbanceBound`);
     :meth:`bound` and :meth:`rate_bound` give the ``L`` and ``L_dot`` it satisfies.
 
     Parameters

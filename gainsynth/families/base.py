@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Protocol, TypeVar, runtime_checkable
 
 from gainsynth.errors import BadInputError
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 
 __all__ = ["Verdict", "MethodResult", "Recheck", "CertificateFamily", "build_options"]
 
@@ -136,14 +136,14 @@ class CertificateFamily(Protocol):
     #: Frozen dataclass of the options this family accepts (and nothing else).
     Options: ClassVar[type]
 
-    def certify(self, gains: Gains, disturbance: Disturbance, options: Any) -> MethodResult:
+    def certify(self, gains: Gains, disturbance: DisturbanceBound, options: Any) -> MethodResult:
         """Build, solve, verify; never report ``certified`` without the re-check."""
 
-    def certificate_data(self, result: MethodResult, gains: Gains, disturbance: Disturbance) -> dict | None:
+    def certificate_data(self, result: MethodResult, gains: Gains, disturbance: DisturbanceBound) -> dict | None:
         """Exact, solver-free data from which :meth:`verify_data` re-derives the verdict."""
 
-    def verify_data(self, data: dict, gains: Gains, disturbance: Disturbance) -> Recheck:
+    def verify_data(self, data: dict, gains: Gains, disturbance: DisturbanceBound) -> Recheck:
         """Re-derive the verdict from ``data`` alone (exact arithmetic, no solver)."""
 
-    def explain(self, gains: Gains, disturbance: Disturbance, options: Any) -> str:
+    def explain(self, gains: Gains, disturbance: DisturbanceBound, options: Any) -> str:
         """Human-readable derivation with the user's numbers substituted."""

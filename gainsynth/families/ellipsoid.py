@@ -42,7 +42,7 @@ from gainsynth.families.ellipsoid_exact import (EXACT_MARGIN, FLOAT_REL_MARGIN, 
                                                d2_candidates, exact_data, recheck_data, to_jsonable,
                                                verify_exact_data)
 from gainsynth.families.ellipsoid_search import _CACHE, forms_for, sdp_for, search
-from gainsynth.gains import Disturbance, Gains, initial_state
+from gainsynth.gains import DisturbanceBound, Gains, initial_state
 
 __all__ = ["EllipsoidFamily", "EllipsoidOptions", "EllipsoidCertificate", "FORM_NAMES",
            "verify_exact_data", "Normalisation", "S0", "_CACHE"]
@@ -116,13 +116,13 @@ class EllipsoidFamily:
 
     Options: ClassVar[type] = EllipsoidOptions
 
-    def certify(self, gains: Gains, disturbance: Disturbance, options: Any = None) -> MethodResult:
+    def certify(self, gains: Gains, disturbance: DisturbanceBound, options: Any = None) -> MethodResult:
         """Search an attractive invariant ellipsoid, then re-check it exactly.
 
         Parameters
         ----------
         gains : Gains
-        disturbance : Disturbance
+        disturbance : DisturbanceBound
             The bound ``L`` on ||xi||.
         options : EllipsoidOptions or mapping, optional
 
@@ -291,7 +291,7 @@ class EllipsoidFamily:
         return MethodResult(self.name, Verdict.CERTIFIED, reason, ev, cert)
 
     # ---- certificate files (gainsynth.certfile) ----------------------------------------
-    def certificate_data(self, result: MethodResult, gains: Gains, disturbance: Disturbance) -> dict | None:
+    def certificate_data(self, result: MethodResult, gains: Gains, disturbance: DisturbanceBound) -> dict | None:
         """Everything needed to re-check without a solver: exact rationals plus floats."""
         cert = result.certificate
         if result.verdict is not Verdict.CERTIFIED or cert is None or not cert.exact:
@@ -303,7 +303,7 @@ class EllipsoidFamily:
                            "N1": None if cert.N1 is None else np.asarray(cert.N1, dtype=float).tolist(),
                            "N2": None if cert.N2 is None else np.asarray(cert.N2, dtype=float).tolist()}}
 
-    def verify_data(self, data: dict, gains: Gains, disturbance: Disturbance) -> Recheck:
+    def verify_data(self, data: dict, gains: Gains, disturbance: DisturbanceBound) -> Recheck:
         """Re-derive ``certified``: rebuild every block exactly from the rational data and re-derive
         the claimed bounds from P.  Anything less re-derives ``unknown`` (no infeasibility proofs)."""
         if not isinstance(data, dict) or data.get("kind") != "ellipsoid":
@@ -311,7 +311,7 @@ class EllipsoidFamily:
         r = recheck_data(data, gains, disturbance)
         return Recheck(Verdict.CERTIFIED if r[0] else Verdict.UNKNOWN, r[1])
 
-    def explain(self, gains: Gains, disturbance: Disturbance, options: Any = None) -> str:
+    def explain(self, gains: Gains, disturbance: DisturbanceBound, options: Any = None) -> str:
         """The certificate's structure and the normalised gains, with the user's numbers."""
         build_options(EllipsoidOptions, self.name, options)
         nz = Normalisation.of(gains, disturbance.L)

@@ -23,7 +23,7 @@ from gainsynth import verify as V
 from gainsynth.families.ellipsoid_conic import Form
 from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
                                               multiplier_basis, multiplier_residual, to_array)
-from gainsynth.gains import Disturbance, Gains
+from gainsynth.gains import DisturbanceBound, Gains
 from gainsynth.families.ellipsoid_bounds import bounds_from_P, section_cascade
 
 __all__ = ["L_INFLATE", "S0", "FLOAT_REL_MARGIN", "EXACT_MARGIN", "MAX_DEN", "Normalisation",
@@ -331,7 +331,7 @@ def exact_data(nz: Normalisation, form: Form, vals: dict, a1: float, a2: float) 
             "P_zero_rows": list(form.p_zero), "d2_used": nz.d2,
             "normalised": {"Pt": Pt, "c": c, "tau": tau, "alpha1": a1q, "alpha2": a2q}}
 
-def recheck_data(data: dict, gains: Gains, disturbance: Disturbance) -> tuple[bool, str]:
+def recheck_data(data: dict, gains: Gains, disturbance: DisturbanceBound) -> tuple[bool, str]:
     """Re-derive a stored certificate's verdict (exact data and claimed bounds) without a solver.
 
     Returns

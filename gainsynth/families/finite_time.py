@@ -28,7 +28,7 @@ from gainsynth.families.base import MethodResult, Recheck, Verdict, build_option
 from gainsynth.families.ellipsoid_core import (X_EXPS_FINITE_TIME, combine, finite_time_blocks,
                                               multiplier_basis, multiplier_residual, rho_free_basis,
                                               to_array)
-from gainsynth.gains import Disturbance, Gains, initial_state
+from gainsynth.gains import DisturbanceBound, Gains, initial_state
 from gainsynth import verify as V
 
 EXACT_MARGIN = Fraction(1, 10**12)
@@ -285,13 +285,13 @@ class FiniteTimeFamily:
     name: ClassVar[str] = "finite-time"
     Options: ClassVar[type] = FiniteTimeOptions
 
-    def certify(self, gains: Gains, disturbance: Disturbance, options: Any = None) -> MethodResult:
+    def certify(self, gains: Gains, disturbance: DisturbanceBound, options: Any = None) -> MethodResult:
         """Finite-time verdict: the necessary condition k3 >= L_dot, then the LMI certificate.
 
         Parameters
         ----------
         gains : Gains
-        disturbance : Disturbance
+        disturbance : DisturbanceBound
             Needs ``L_dot``; without it the verdict is ``unknown``.
         options : FiniteTimeOptions or mapping, optional
 
@@ -382,7 +382,7 @@ class FiniteTimeFamily:
                 "N1": combine(b, c, 0), "N2": combine(b, c, 1)}
 
     # ---- certificate files (gainsynth.certfile) ----------------------------------------
-    def certificate_data(self, result: MethodResult, gains: Gains, disturbance: Disturbance) -> dict | None:
+    def certificate_data(self, result: MethodResult, gains: Gains, disturbance: DisturbanceBound) -> dict | None:
         """Exact data re-checkable without a solver (infeasibility reason or the LMI certificate)."""
         if result.verdict is Verdict.INFEASIBLE and disturbance.L_dot is not None:
             return {"kind": "finite-time-necessary-condition",
@@ -397,7 +397,7 @@ class FiniteTimeFamily:
                     "P_float": [[float(v) for v in r] for r in ex["P"]], "eps_float": float(ex["eps"])}
         return None
 
-    def verify_data(self, data: dict, gains: Gains, disturbance: Disturbance) -> Recheck:
+    def verify_data(self, data: dict, gains: Gains, disturbance: DisturbanceBound) -> Recheck:
         """Re-derive the verdict exactly, with no solver.
 
         ``infeasible`` only if the necessary condition k3 < L_dot re-checks for the file's
@@ -439,7 +439,7 @@ class FiniteTimeFamily:
                                               "multiplier identity exact")
         return Recheck(unknown, "; ".join(rep["failures"][:3]) or "identity or sign conditions failed")
 
-    def explain(self, gains: Gains, disturbance: Disturbance, options: Any = None) -> str:
+    def explain(self, gains: Gains, disturbance: DisturbanceBound, options: Any = None) -> str:
         """The necessary condition and the LMI's meaning, with the user's numbers."""
         build_options(FiniteTimeOptions, self.name, options)
         Ld = disturbance.L_dot

@@ -19,7 +19,7 @@ from gainsynth.families.base import MethodResult, Recheck, Verdict, build_option
 from gainsynth.families.prop1_lmi import (P1_MARGIN, Prop1Data, Witness, descriptor_lmi, kron_full,
                                          numeric_lmi, structural_proof, witness, witness_identity,
                                          witness_value)
-from gainsynth.gains import Disturbance, Gains, decimal_fraction, positive
+from gainsynth.gains import DisturbanceBound, Gains, decimal_fraction, positive
 
 __all__ = ["Prop1Options", "Prop1Family", "solve_prop1"]
 
@@ -70,13 +70,13 @@ class Prop1Family:
     name: ClassVar[str] = "prop1"
     Options: ClassVar[type] = Prop1Options
 
-    def certify(self, gains: Gains, disturbance: Disturbance, options: Any = None) -> MethodResult:
+    def certify(self, gains: Gains, disturbance: DisturbanceBound, options: Any = None) -> MethodResult:
         """Proposition 1's verdict for ``gains``, with both proofs re-checked.
 
         Parameters
         ----------
         gains : Gains
-        disturbance : Disturbance
+        disturbance : DisturbanceBound
             ``L`` is the default ``L_w``.
         options : Prop1Options or mapping, optional
 
@@ -116,14 +116,14 @@ class Prop1Family:
         return MethodResult(self.name, Verdict.UNKNOWN,  # pragma: no cover - proofs are general
                             "the infeasibility proof did not check for these gains", evidence)
 
-    def certificate_data(self, result: MethodResult, gains: Gains, disturbance: Disturbance) -> dict | None:
+    def certificate_data(self, result: MethodResult, gains: Gains, disturbance: DisturbanceBound) -> dict | None:
         """Exact data of the infeasibility certificate: the null vector v of A1 and gamma."""
         if result.verdict is not Verdict.INFEASIBLE:
             return None
         return {"kind": "prop1-infeasibility", "v": result.evidence["witness"]["v"],
                 "gamma": str(decimal_fraction(result.evidence["gamma"]))}
 
-    def verify_data(self, data: dict, gains: Gains, disturbance: Disturbance) -> Recheck:
+    def verify_data(self, data: dict, gains: Gains, disturbance: DisturbanceBound) -> Recheck:
         """Re-derive ``infeasible`` exactly: v != 0, A1 v = 0, gamma > 0.
 
         Then rho^T Psi1 rho = gamma v^T P1 v > 0 for every P1 > 0 (the symbolic identity is
@@ -150,7 +150,7 @@ class Prop1Family:
         return Recheck(Verdict.INFEASIBLE, "A1 v = 0 exactly with v != 0: rho^T Psi1 rho = gamma v^T P1 v > 0 "
                                            "for every P1 > 0, so Psi1 <= 0 fails")
 
-    def explain(self, gains: Gains, disturbance: Disturbance, options: Any = None) -> str:
+    def explain(self, gains: Gains, disturbance: DisturbanceBound, options: Any = None) -> str:
         """The derivation and both proofs with the user's numbers."""
         from gainsynth.explain import explain_prop1
         opts = build_options(Prop1Options, self.name, options)

@@ -161,7 +161,7 @@ class FiniteTimeClaim:
             ``T_bound_per_unit_zeta0`` and, when the certificate was asked about ``x0``,
             ``T_bound``.
         L, L_dot : float
-            The certified disturbance class (``Disturbance.L``, ``Disturbance.L_dot``).
+            The certified disturbance class (``DisturbanceBound.L``, ``DisturbanceBound.L_dot``).
         x0 : array_like, shape (6,), optional
             The initial state (S0, Z0) behind ``evidence["T_bound"]``.
 

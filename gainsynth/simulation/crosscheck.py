@@ -140,7 +140,7 @@ def _stage_pointwise(gains: Gains, bounds: CertifiedBounds, quick: bool, seed: i
 # --------------------------------------------------------------------------------------
 def _stage_simulate(gains: Gains, bounds: CertifiedBounds, cfg: _Settings, quick: bool, seed: int,
                     extra, search_budget: int | None) -> _Batch:
-    """Disturbance library (plus tuned adversaries unless quick) x initial states, one batch."""
+    """DisturbanceBound library (plus tuned adversaries unless quick) x initial states, one batch."""
     S0, Z0, tags = initial_states(gains, bounds, quick=quick, seed=seed, extra=extra)
     disturbances = dist.library(bounds.L, L_dot=bounds.L_dot, P=bounds.P, quick=quick, seed=seed)
     t_steady, t_final = _horizon(gains, bounds, S0, Z0, disturbances, quick)

@@ -1,4 +1,4 @@
-"""Disturbance library for the closed loop (44): xi(t, S, Z) with ||xi|| <= L.
+"""DisturbanceBound library for the closed loop (44): xi(t, S, Z) with ||xi|| <= L.
 
 Every disturbance is a :class:`DisturbanceSpec`: an integer *kind* plus a fixed-length
 parameter vector.  Each kind's formula is written once, in :mod:`gainsynth.simulation.kinds`

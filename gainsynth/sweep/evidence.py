@@ -53,7 +53,7 @@ def certify_point(gains: Any, disturbance: Any, methods: tuple[str, ...], requir
     Parameters
     ----------
     gains : gainsynth.gains.Gains
-    disturbance : gainsynth.gains.Disturbance
+    disturbance : gainsynth.gains.DisturbanceBound
     methods : tuple of str
         Family names to run.
     require : str
@@ -231,14 +231,14 @@ def row_verdicts(row: dict) -> dict[str, RowVerdict]:
     dict
         JSON key of the method (``finite_time``) -> :class:`RowVerdict`.
     """
-    from gainsynth.gains import Disturbance, Gains
+    from gainsynth.gains import DisturbanceBound, Gains
 
     out: dict[str, RowVerdict] = {}
     gains = dist = None
     try:
         g, d = row["gains"], row["disturbance"]
         gains = Gains(*(float(g[n]) for n in ("k1", "k2", "k3", "k4")))
-        dist = Disturbance(L=float(d["L"]), L_dot=None if d.get("L_dot") is None else float(d["L_dot"]))
+        dist = DisturbanceBound(L=float(d["L"]), L_dot=None if d.get("L_dot") is None else float(d["L_dot"]))
     except Exception:  # noqa: BLE001 - a row without valid gains proves nothing
         gains = None
     for key, name in _family_names(row).items():

@@ -75,7 +75,7 @@ def run_chunk(points: list[tuple[int, str, dict]], methods: Sequence[str], requi
     list of dict
     """
     from gainsynth import pipeline as cert_mod
-    from gainsynth.gains import Disturbance, Gains
+    from gainsynth.gains import DisturbanceBound, Gains
 
     if families:
         for name, target in families.items():
@@ -84,7 +84,7 @@ def run_chunk(points: list[tuple[int, str, dict]], methods: Sequence[str], requi
     for index, key, values in points:
         t_point = time.perf_counter()
         gains = Gains(*(values[n] for n in GAIN_NAMES))
-        dist = Disturbance(L=values["L"], L_dot=values["L_dot"])
+        dist = DisturbanceBound(L=values["L"], L_dot=values["L_dot"])
         per_method: dict = {}
         for m in methods:
             t0 = time.perf_counter()
