@@ -533,7 +533,6 @@ class ConicEllipsoidSDP:
     def assemble(self, theta, *, lam_fixed=None, level=None, weights=None, bscale=None):
         """Clarabel data (P=0, q, A, b, cones) at theta, one objective mode."""
         import clarabel
-        nv = self.nv
         A_rows, b_rows, cones = [], [], []
         coeffs = {n: self._block_coeffs(n, theta) for n in BLOCKS}
         if self.eq_entries or self.form.name in ("energy", "2-state"):
@@ -569,18 +568,23 @@ class ConicEllipsoidSDP:
         cones.append(clarabel.PSDTriangleConeT(m))
         A = np.vstack(A_rows)
         b = np.concatenate(b_rows)
-        q = np.zeros(nv)
         # substitute the fixed variable (level t, or margin lam) and drop its column
+        q, fixed, val = self._objective(lam_fixed, level)
+        b = b - A[:, fixed] * val
+        A = np.delete(A, fixed, axis=1)
+        return q, A, b, cones, fixed, val
+
+    def _objective(self, lam_fixed, level) -> tuple:
+        """(q without the fixed column, fixed index, its value): ``max lam`` at a fixed level t,
+        or ``min t`` at a fixed margin lam."""
+        q = np.zeros(self.nv)
         if lam_fixed is None:
             q[self.i_lam] = -1.0
             fixed, val = self.i_t, float(level)
         else:
             q[self.i_t] = 1.0
             fixed, val = self.i_lam, float(lam_fixed)
-        b = b - A[:, fixed] * val
-        A = np.delete(A, fixed, axis=1)
-        q = np.delete(q, fixed)
-        return q, A, b, cones, fixed, val
+        return np.delete(q, fixed), fixed, val
 
     def _p_var(self, i, j):
         i, j = min(i, j), max(i, j)
@@ -661,14 +665,7 @@ class ConicEllipsoidSDP:
         fast = (weights is None and bscale is None and not self.eq_entries
                 and self.form.name in AFFINE_FORMS)
         if fast:
-            q = np.zeros(self.nv)
-            if lam_fixed is None:
-                q[self.i_lam] = -1.0
-                fixed, val = self.i_t, float(level)
-            else:
-                q[self.i_t] = 1.0
-                fixed, val = self.i_lam, float(lam_fixed)
-            q = np.delete(q, fixed)
+            q, fixed, val = self._objective(lam_fixed, level)
             A, b, cones = self._fast_data(theta, fixed, val)
         else:
             q, A, b, cones, fixed, val = self.assemble(theta, lam_fixed=lam_fixed, level=level,
