@@ -26,6 +26,7 @@ sys.path.insert(0, str(TREE))
 from gainsynth import pipeline  # noqa: E402
 from gainsynth.families import ellipsoid as E  # noqa: E402
 from gainsynth.families import ellipsoid_conic as C  # noqa: E402
+from gainsynth.families import ellipsoid_search as S  # noqa: E402
 from gainsynth.families import finite_time as FT  # noqa: E402
 from gainsynth.families import prop1 as P1  # noqa: E402
 from gainsynth.gains import DisturbanceBound, Gains  # noqa: E402
@@ -55,7 +56,7 @@ def main(argv=None) -> None:
     n3 = max(2, round(args.points / n1))
     spec = GridSpec.build({"k1": f"5:50:{n1}", "k3": f"0.1:5:log{n3}"}, "all")
     print("command:", " ".join([sys.executable, *sys.argv]), f"; load average {os.getloadavg()}")
-    _timed(E.EllipsoidFamily, "_search", "ellipsoid alpha-search (Clarabel + Python)")
+    _timed(E, "search", "ellipsoid alpha-search (Clarabel + Python)")
     _timed(E.EllipsoidFamily, "_verify_point", "ellipsoid exact data + re-check")
     _timed(pipeline, "add_floors", "proven floors (pipeline.add_floors)")
     _timed(FT.FiniteTimeFamily, "certify", "finite-time")
@@ -101,7 +102,7 @@ def main(argv=None) -> None:
     C.ConicEllipsoidSDP.solve = orig
     print(f"\nellipsoid solves/point: {statistics.fmean(total):.1f} (min {min(total)}, max {max(total)}): "
           f"first root at "
-          f"the default alpha1/kappa3 = {E.R1_DEFAULT} {statistics.fmean(first):.1f}, alpha pattern search and its "
+          f"the default alpha1/kappa3 = {S.R1_DEFAULT} {statistics.fmean(first):.1f}, alpha pattern search and its "
           f"roots {statistics.fmean(total) - statistics.fmean(first):.1f}")
     print("final alpha1/kappa3 over the grid:", dict(ends))
     print(f"{'k1':>6} {'k3':>8} {'kappa3':>9} {'alpha1/kappa3':>14} {'solves':>7}  form")

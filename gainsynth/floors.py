@@ -67,14 +67,30 @@ def proven_floor_S(L: float, k1: float, k2: float, k3: float, k4: float, t_per_o
     T, top = T[keep], top[keep]
     if T.size == 0:
         return None
-    m = np.arange(30 * s_per_octave, -1, -1)
-    s_grid = (2 * L * T)[:, None] * 2.0 ** (-m / s_per_octave)[None, :]     # increasing in s
+    # A coarse pass (every 8th point of the s lattice, a sub-partition: its Riemann sums are larger, so
+    # what it reaches is <= the fine pass's) gives a floor s_c; s <= 2 L T, so only the T with
+    # 2 L T > s_c can beat it, and only those get the fine pass.  The result is exactly the
+    # fine pass over every T, at a fraction of the cost.
+    per_c = s_per_octave // 8 if s_per_octave % 8 == 0 else s_per_octave
+    best = float(_reached(T, top, L, k1, k2, 30 * per_c, per_c).max())
+    if per_c != s_per_octave:
+        sel = 2 * L * T > best
+        if sel.any():
+            best = max(best, float(_reached(T[sel], top[sel], L, k1, k2, 30 * s_per_octave, s_per_octave).max()))
+    return best if best > 0 else None
+
+
+def _reached(T, top, L, k1, k2, n_cells, per_octave):
+    """Per T: the largest lattice point s_j = 2 L T 2^(-m/per_octave) (m <= n_cells) that the
+    comparison solution provably reaches within T (0 if none); see :func:`proven_floor_S`."""
+    import numpy as np
+
+    m = np.arange(n_cells, -1, -1)
+    s_grid = (2 * L * T)[:, None] * 2.0 ** (-m / per_octave)[None, :]     # increasing in s
     h = np.diff(np.concatenate([np.zeros((len(T), 1)), s_grid], axis=1), axis=1)
     g = top[:, None] - k1 * np.sqrt(s_grid) - k2 * s_grid
     with np.errstate(divide="ignore"):
         step = np.where(g > 0, h / np.where(g > 0, g, 1.0), np.inf)   # g <= 0: never reached
     t_up = np.cumsum(step, axis=1)                        # >= time for the comparison solution
     j = (t_up <= T[:, None]).sum(axis=1)                  # t_up is increasing: first j entries
-    reached = np.where(j > 0, s_grid[np.arange(len(T)), np.maximum(j - 1, 0)], 0.0)
-    best = float(reached.max())
-    return best if best > 0 else None
+    return np.where(j > 0, s_grid[np.arange(len(T)), np.maximum(j - 1, 0)], 0.0)

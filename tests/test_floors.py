@@ -72,3 +72,32 @@ def test_floor_is_none_or_positive_never_zero():
              10 ** rng.uniform(-4, 0.7))
         f = proven_floor_S(rng.uniform(0.05, 3), *k)
         assert f is not None and f > 0
+
+
+def _full_grid_floor(L, k1, k2, k3, k4, t_per_octave=4, s_per_octave=64):
+    """The floor's definition evaluated on the whole (T, s) grid at once (no pruning)."""
+    T_max = ((-k3 + np.sqrt(k3 * k3 + 16 * k4 * L * L)) / (4 * k4 * L)) if k4 > 0 else 2 * L / k3
+    i_hi = int(np.ceil(t_per_octave * np.log2(T_max)))
+    T = 2.0 ** (np.arange(i_hi - 40 * t_per_octave, i_hi + 1) / t_per_octave)
+    top = 2 * L - (k3 + k4 * 2 * L * T) * T
+    keep = (top > 0) & (T < T_max)
+    T, top = T[keep], top[keep]
+    best = 0.0
+    for Ti, ti in zip(T, top):
+        s = 2 * L * Ti * 2.0 ** (-np.arange(30 * s_per_octave, -1, -1) / s_per_octave)
+        g = ti - k1 * np.sqrt(s) - k2 * s
+        h = np.diff(np.concatenate([[0.0], s]))
+        t_up = np.cumsum(np.where(g > 0, h / np.where(g > 0, g, 1.0), np.inf))
+        ok = t_up <= Ti
+        if ok.any():
+            best = max(best, float(s[ok][-1]))
+    return best or None
+
+
+def test_pruned_floor_equals_the_full_grid():
+    rng = np.random.default_rng(11)
+    for _ in range(25):
+        k = (10 ** rng.uniform(0, 2), 10 ** rng.uniform(-2, 1), 10 ** rng.uniform(-1.3, 1.3),
+             10 ** rng.uniform(-4, 0.7))
+        L = rng.uniform(0.05, 3)
+        assert proven_floor_S(L, *k) == _full_grid_floor(L, *k)
