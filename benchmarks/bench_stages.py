@@ -102,7 +102,7 @@ def main(argv=None) -> None:
     C.ConicEllipsoidSDP.solve = orig
     print(f"\nellipsoid solves/point: {statistics.fmean(total):.1f} (min {min(total)}, max {max(total)}): "
           f"first root at "
-          f"the default alpha1/kappa3 = {S.R1_DEFAULT} {statistics.fmean(first):.1f}, alpha pattern search and its "
+          f"the alpha1/kappa3 start law {statistics.fmean(first):.1f}, alpha pattern search and its "
           f"roots {statistics.fmean(total) - statistics.fmean(first):.1f}")
     print("final alpha1/kappa3 over the grid:", dict(ends))
     print(f"{'k1':>6} {'k3':>8} {'kappa3':>9} {'alpha1/kappa3':>14} {'solves':>7}  form")

@@ -55,6 +55,9 @@ GSTA_FORM = Form("gsta")
 #: on d2 by 10-20 % for kappa2 < 1e-4, e.g. k = (26.09, 0.0606, 0.317, 0.0321), L = 0.516).
 LOOSE_Z = 1.12
 LOOSE_TRIES = 3
+#: ... and stops at the first retry that is not this much tighter (on the bench grid the energy
+#: form's retries moved ||Z|| by < 0.2 %, at 6-8 solves each)
+LOOSE_GAIN = 0.01
 
 
 @dataclass(frozen=True)
@@ -172,23 +175,30 @@ class EllipsoidFamily:
         return self._result(gains, disturbance, cert, report, statuses, t_start, tally, x0, form)
 
     def _tighter(self, nz, best, plan, statuses, tally, bisect_steps):
-        """A loose-looking certificate (||Z|| > LOOSE_Z L): try other s^2 scales of the same form (the
-        former class value first, then the plan's order; start alpha1 only, at most LOOSE_TRIES) and
-        keep the smallest ||Z|| (fixed order: deterministic)."""
+        """A loose-looking certificate (||Z|| > LOOSE_Z L): try other (s^2 scale, form) entries of the
+        plan (the former d2 class of the same form first, then the plan's order; start alpha1 only),
+        at most LOOSE_TRIES, until one fails to improve ||Z|| by the factor LOOSE_GAIN; keep the
+        smallest ||Z|| (fixed order: deterministic).  Another form replaces the first only when it
+        is that much tighter (the 3-state form's alpha2 > 0 is worth keeping otherwise)."""
         form = best[2]
-        tried = {best[0].exact.get("d2_used")}
         k2 = float(nz.kappa[1])
         legacy = Fraction(1 if k2 >= 0.01 else (10 if k2 >= 0.001 else 100))   # the former d2 classes
-        order = [legacy] + [d2 for d2, f, outer in plan if not outer and f is form]
+        order = [(legacy, form)] + [(d2, f) for d2, f, outer in plan if not outer]
+        tried = {(best[0].exact.get("d2_used"), form.name)}
         n = 0
-        for d2 in order:
-            if d2 in tried or n >= LOOSE_TRIES:
+        for d2, f in order:
+            if (d2, f.name) in tried:
                 continue
-            tried.add(d2)
+            if n >= LOOSE_TRIES:
+                break
+            tried.add((d2, f.name))
             n += 1
-            got = self._certify_at(nz, form, d2, False, statuses, tally, bisect_steps)
-            if got is not None and got[0].Z_norm < best[0].Z_norm:
-                best = got + (form,)
+            got = self._certify_at(nz, f, d2, False, statuses, tally, bisect_steps)
+            if got is None or got[0].Z_norm >= best[0].Z_norm * (1 - LOOSE_GAIN):
+                if got is not None and f is form and got[0].Z_norm < best[0].Z_norm:
+                    best = got + (f,)
+                break
+            best = got + (f,)
         return best
 
     def _certify_at(self, nz, form, d2, outer, statuses, tally, bisect_steps):

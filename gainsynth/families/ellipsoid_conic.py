@@ -532,6 +532,10 @@ class ConicEllipsoidSDP:
 
     def assemble(self, theta, *, lam_fixed=None, level=None, weights=None, bscale=None):
         """Clarabel data (P=0, q, A, b, cones) at theta, one objective mode."""
+        return self._assemble(theta, lam_fixed, level, weights, bscale)[:6]
+
+    def _assemble(self, theta, lam_fixed, level, weights, bscale):
+        """:meth:`assemble` plus the fixed variable's column of A (its value moved into b)."""
         import clarabel
         A_rows, b_rows, cones = [], [], []
         coeffs = {n: self._block_coeffs(n, theta) for n in BLOCKS}
@@ -570,9 +574,10 @@ class ConicEllipsoidSDP:
         b = np.concatenate(b_rows)
         # substitute the fixed variable (level t, or margin lam) and drop its column
         q, fixed, val = self._objective(lam_fixed, level)
-        b = b - A[:, fixed] * val
+        col = A[:, fixed].copy()
+        b = b - col * val
         A = np.delete(A, fixed, axis=1)
-        return q, A, b, cones, fixed, val
+        return q, A, b, cones, fixed, val, col
 
     def _objective(self, lam_fixed, level) -> tuple:
         """(q without the fixed column, fixed index, its value): ``max lam`` at a fixed level t,
@@ -650,12 +655,13 @@ class ConicEllipsoidSDP:
         self.__dict__.setdefault("_affine_cache", {})[key] = got
         return got
 
-    def _fast_data(self, theta, fixed, val) -> tuple:
+    def _fast_data(self, theta, fixed, val, with_column=False) -> tuple:
         data_stack, rows, indptr, shape, b_stack, col, cones = self._affine_mode(fixed)
         th = np.concatenate(([1.0], theta))
         A = _CSC(shape, th @ data_stack, rows, indptr)
-        b = th @ b_stack - (th @ col) * val
-        return A, b, cones
+        colv = th @ col
+        b = th @ b_stack - colv * val
+        return (A, b, cones, colv) if with_column else (A, b, cones)
 
     def solve(self, theta, *, lam_fixed=None, level=None, options=None, weights=None, bscale=None):
         """Solve at theta.  Returns (status_str, values dict or None, lam, t)."""
@@ -666,10 +672,9 @@ class ConicEllipsoidSDP:
                 and self.form.name in AFFINE_FORMS)
         if fast:
             q, fixed, val = self._objective(lam_fixed, level)
-            A, b, cones = self._fast_data(theta, fixed, val)
+            A, b, cones, col = self._fast_data(theta, fixed, val, with_column=True)
         else:
-            q, A, b, cones, fixed, val = self.assemble(theta, lam_fixed=lam_fixed, level=level,
-                                                       weights=weights, bscale=bscale)
+            q, A, b, cones, fixed, val, col = self._assemble(theta, lam_fixed, level, weights, bscale)
         sol, status, dt = clarabel_solve(q, A, b, cones, options)
         self.n_solves += 1
         if sol is None:
@@ -687,6 +692,10 @@ class ConicEllipsoidSDP:
                 "tau": x[self.i_tau:self.i_tau + 4].copy(), "lam": float(x[self.i_lam]),
                 "t": float(x[self.i_t])}
         vals["x"] = x
+        if lam_fixed is None:
+            # sensitivity of the max margin to the level (b = b0 - col t, d(-lam)/db = -z), a
+            # supergradient of the concave lam*(t): the search's Newton steps on the level
+            vals["dlam_dt"] = -float(np.dot(np.asarray(sol.z), col))
         return status, vals, vals["lam"], vals["t"]
 
     def block_values(self, theta, x) -> dict:
