@@ -52,21 +52,26 @@ class FakeFamily:
         return MethodResult("fake", Verdict.INFEASIBLE, "fake: no certificate", {})
 
     def certificate_data(self, result, gains, disturbance):
-        """Re-checkable data of a certified verdict: the gains and L it was computed for."""
-        if result.verdict is not Verdict.CERTIFIED:
+        """Re-checkable data of a certified or infeasible verdict: the gains and L it was computed for."""
+        if result.verdict not in (Verdict.CERTIFIED, Verdict.INFEASIBLE):
             return None
         k1, _k2, k3, _k4 = gains.as_tuple()
-        return {"kind": "fake-certificate", "k1": k1, "k3": k3, "L": disturbance.L}
+        kind = "fake-certificate" if result.verdict is Verdict.CERTIFIED else "fake-infeasibility"
+        return {"kind": kind, "k1": k1, "k3": k3, "L": disturbance.L}
 
     def verify_data(self, data, gains, disturbance):
-        """Re-derive the verdict from the data alone: certified only if it is for these gains and holds."""
+        """Re-derive the verdict from the data alone: certified (infeasible) only if it is for these
+        gains and L and the margin says so."""
         k1, _k2, k3, _k4 = gains.as_tuple()
-        if not isinstance(data, dict) or data.get("kind") != "fake-certificate":
+        kind = data.get("kind") if isinstance(data, dict) else None
+        if kind not in ("fake-certificate", "fake-infeasibility"):
             return Recheck(Verdict.UNKNOWN, "no fake certificate in the evidence")
-        if (data["k1"], data["k3"]) != (k1, k3) or data["L"] < disturbance.L:
-            return Recheck(Verdict.UNKNOWN, "the data is for other gains or a smaller L")
+        if (data["k1"], data["k3"]) != (k1, k3) or data["L"] != disturbance.L:
+            return Recheck(Verdict.UNKNOWN, "the data is for other gains or another L")
         margin = k1 * k3 - 4 * disturbance.L
-        return Recheck(Verdict.CERTIFIED if margin > 0.5 else Verdict.UNKNOWN, f"margin k1 k3 - 4 L = {margin:.4g}")
+        if kind == "fake-certificate":
+            return Recheck(Verdict.CERTIFIED if margin > 0.5 else Verdict.UNKNOWN, f"margin k1 k3 - 4 L = {margin:.4g}")
+        return Recheck(Verdict.INFEASIBLE if margin <= 0 else Verdict.UNKNOWN, f"margin k1 k3 - 4 L = {margin:.4g}")
 
     def explain(self, gains, disturbance, options):
         return "fake"

@@ -137,7 +137,7 @@ def test_forged_certified_label_is_a_failure(tmp_path, cli):
     assert code == 1 and "contradicted by their evidence" in stderr
     doc = json.loads(stdout)
     assert [(c["method"], c["stored"], c["evidence"]) for c in doc["contradicted"]] == [
-        ("fake", "certified", "unknown")]
+        ("fake", "certified", "infeasible")]
     rows = {int(r["index"]): r for r in csv.DictReader((out / "results.csv").open())}
     assert rows[forged]["fake.verdict"] == "contradicted" and rows[forged]["fake.claimed"] == "certified"
     assert rows[forged]["passed"] == "False"
@@ -159,6 +159,22 @@ def test_tampered_certificate_data_is_a_failure(tmp_path, cli):
     v = row_verdicts({r["index"]: r for r in read_lines(out)}[idx])["fake"]
     assert v.claimed == "certified" and v.verdict == "unknown" and v.contradicted and "other gains" in v.detail
     assert cli("report", out)[0] == 1
+
+
+def test_infeasible_label_without_its_proof_is_unknown(tmp_path, cli):
+    """A stored 'infeasible' is a claim: with its proof removed the row re-derives 'unknown'."""
+    out = tmp_path / "o"
+    assert cli(*sweep_args(out, "--no-report"))[0] == 0
+    recs = {r["index"]: r for r in read_lines(out)}
+    idx = next(i for i, r in recs.items() if r["methods"]["fake"]["verdict"] == "infeasible")
+    assert row_verdicts(recs[idx])["fake"].verdict == "infeasible"          # its proof re-checks
+    del recs[idx]["methods"]["fake"]["certificate"]
+    v = row_verdicts(recs[idx])["fake"]
+    assert v.claimed == "infeasible" and v.verdict == "unknown" and v.contradicted and not v.checked
+    assert "no re-checkable evidence" in v.detail
+    recs[idx]["methods"]["fake"]["verdict"] = "unknown"
+    v = row_verdicts(recs[idx])["fake"]
+    assert v.verdict == "unknown" and not v.contradicted                     # unknown claims nothing
 
 
 def test_real_prop1_rows_are_rederived_from_their_witness(tmp_path):

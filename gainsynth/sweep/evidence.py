@@ -11,9 +11,9 @@ Rules of :func:`row_verdicts` (per method of a row):
 
 * stored data present: the verdict is what the data proves when re-checked
   (:func:`rederive`); a failed re-check proves nothing (``unknown``);
-* no data and the claim is ``certified``: nothing backs it (``unknown``);
-* no data and the claim is ``infeasible`` or ``unknown``: the claim stands
-  but is marked not re-checked (a negative claim never passes a point);
+* no data and the claim is ``certified`` or ``infeasible``: nothing backs it
+  (``unknown``; a verdict is evidence re-checked, never a stored label);
+* no data and the claim is ``unknown``: it stands (it claims nothing);
 * ``error``: the method raised; nothing to re-check.
 
 A row whose stored verdict differs from the re-derived one is *contradicted*
@@ -253,11 +253,12 @@ def row_verdicts(row: dict) -> dict[str, RowVerdict]:
         elif data is not None:
             verdict, detail = _rederive_once(name, data, gains, dist)
             out[key] = RowVerdict(name, claimed, verdict, True, detail)
-        elif claimed == "certified":
-            out[key] = RowVerdict(name, claimed, "unknown", False, "no re-checkable certificate data is stored")
+        elif claimed == "unknown":
+            out[key] = RowVerdict(name, claimed, "unknown", False, "unknown claims nothing (no evidence needed)")
         else:
-            out[key] = RowVerdict(name, claimed, claimed, False,
-                                  "not re-checkable: no certificate data for this verdict")
+            # a certified or infeasible without its certificate or proof is only a claim
+            out[key] = RowVerdict(name, claimed, "unknown", False,
+                                  f"no re-checkable evidence is stored for the claim {claimed!r}")
     return out
 
 
