@@ -62,3 +62,26 @@ def test_tangent_never_overshoots_the_root():
 def test_start_law():
     assert S.r1_start(1e-4) == 1.0
     assert S.r1_start(0.04) == pytest.approx(S.R1_LAW / 0.2)
+
+
+@pytest.mark.parametrize("r, t", [(1.0, 1.08), (0.5, 1.2), (2.0, 1.1)])
+def test_alpha1_sensitivity_matches_finite_differences(r, t):
+    # below the root, where the pattern search reads it to pick its direction
+    sdp, theta = _sdp(PAPER, "3-state")
+    theta = list(theta)
+    theta[3] = r * theta[1]
+    st, vals, lam, _ = sdp.solve(theta, level=t)
+    assert st == "Solved" and lam < S.LAM_TARGET
+    g = sdp.dlam_dtheta(vals, 3)
+    h = 1e-4 * theta[1]
+    up, down = list(theta), list(theta)
+    up[3] += h
+    down[3] -= h
+    fd = (sdp.solve(up, level=t)[2] - sdp.solve(down, level=t)[2]) / (2 * h)
+    assert g == pytest.approx(fd, rel=1e-3, abs=1e-9)
+
+
+def test_alpha1_sensitivity_only_on_the_affine_path():
+    sdp, theta = _sdp(PAPER, "energy")
+    _, vals, _, _ = sdp.solve(theta, level=1.05)
+    assert sdp.dlam_dtheta(vals, 3) is None

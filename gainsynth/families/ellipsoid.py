@@ -207,15 +207,21 @@ class EllipsoidFamily:
         nzd = dataclasses.replace(nz, d2=d2)
         sdp = sdp_for(form, d2)
         n0, s0 = sdp.n_solves, sdp.solver_seconds
-        pts = search(nzd, form, sdp, statuses, bisect_steps, outer=outer)
-        tally["n"] += sdp.n_solves - n0
-        tally["sec"] += sdp.solver_seconds - s0
+        pts, polish = search(nzd, form, sdp, statuses, bisect_steps, outer=outer)
+        got = None
         for _level, a1, a2, vals in pts:         # best float point first
             tally["exact_checks"] += 1
             got = self._verify_point(nzd, form, vals, a1, a2, statuses)
             if got is not None:
-                return got
-        return None
+                break
+        if got is None and polish is not None:
+            extra = polish()
+            if extra is not None:
+                tally["exact_checks"] += 1
+                got = self._verify_point(nzd, form, extra[3], extra[1], extra[2], statuses)
+        tally["n"] += sdp.n_solves - n0
+        tally["sec"] += sdp.solver_seconds - s0
+        return got
 
     @staticmethod
     def _try_gsta(nz, statuses, tally, tried):

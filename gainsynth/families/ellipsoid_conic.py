@@ -693,10 +693,27 @@ class ConicEllipsoidSDP:
                 "t": float(x[self.i_t])}
         vals["x"] = x
         if lam_fixed is None:
+            z = np.asarray(sol.z)
             # sensitivity of the max margin to the level (b = b0 - col t, d(-lam)/db = -z), a
             # supergradient of the concave lam*(t): the search's Newton steps on the level
-            vals["dlam_dt"] = -float(np.dot(np.asarray(sol.z), col))
+            vals["dlam_dt"] = -float(np.dot(z, col))
+            if fast:
+                vals["dual"] = (fixed, val, z)          # for dlam_dtheta (on demand)
         return status, vals, vals["lam"], vals["t"]
+
+    def dlam_dtheta(self, vals: dict, m: int) -> float | None:
+        """d lam*/d theta_m at a max-margin solution of the affine path (None otherwise): with
+        A(theta) v + s = b(theta), the envelope theorem gives d(-lam) = z'(dA v - db)."""
+        if "dual" not in vals:
+            return None
+        fixed, val, z = vals["dual"]
+        data_stack, rows, indptr, shape, b_stack, col, _ = self._affine_mode(fixed)
+        v = np.delete(vals["x"], fixed)
+        Av = np.zeros(shape[0])
+        counts = np.diff(indptr)
+        np.add.at(Av, rows, data_stack[1 + m] * np.repeat(v, counts))   # CSC: column j holds v_j's entries
+        db = b_stack[1 + m] - col[1 + m] * val
+        return -(float(z @ Av) - float(z @ db))
 
     def block_values(self, theta, x) -> dict:
         """Float blocks (unscaled by bscale) at a solution vector x."""

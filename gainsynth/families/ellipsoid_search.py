@@ -88,8 +88,9 @@ def r1_start(kappa3: float) -> float:
     return min(1.0, R1_LAW / math.sqrt(kappa3)) if kappa3 > 0 else R1_DEFAULT
 
 
-def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, outer: bool = True) -> list:
-    """Float candidates ``(level, a1, a2, vals)``, best (smallest level) first.
+def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, outer: bool = True) -> tuple:
+    """Float candidates ``(level, a1, a2, vals)``, best (smallest level) first, and a function that
+    solves one more, robust, candidate on demand (``None`` when nothing was found).
 
     Bisection (in sqrt(level)) on the level t of (P^-1)_33 for the concave increasing
     max-margin lam*(t), then a short multiplicative search on alpha1/kappa3 from a fixed start
@@ -117,6 +118,7 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, o
     # what else this process certified before (CI gates, sweeps in any order).
     r1 = r1_start(k3)
     found: dict = {}
+    grad_r: dict = {}       # r -> d lam/d r at the last infeasible level solved (affine forms only)
 
     keep = [i for i in range(3) if i not in form.p_zero]
     iw = keep.index(sdp.which)          # the level bounds (P^-1) at this index
@@ -144,6 +146,10 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, o
             return None, t, None
         if lm >= ACCEPT_MARGIN:
             found[(t, r)] = vals
+        if lm < LAM_TARGET:
+            g = sdp.dlam_dtheta(vals, 3)                  # d lam / d alpha1 just below the root
+            if g is not None:
+                grad_r[r] = g * k3
         return lm, min(t, achieved(vals)), vals.get("dlam_dt")
 
     def tangent(sample):
@@ -223,7 +229,7 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, o
             if t_best is not None:
                 break
     if t_best is None:
-        return []
+        return [], None
     # alpha1: multiplicative pattern search at a slightly tighter level; when neither direction
     # helps, the step is square-rooted (ALPHA_SHRINKS times): the optimum can sit on a narrow ridge
     # between factor-2 neighbours (k = (14, 1, 5, 0.001): feasible at r = 0.6, not at 0.457 or 0.914)
@@ -233,7 +239,15 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, o
     for _ in range(ALPHA_MOVES + ALPHA_SHRINKS):
         t_try = t_best * (1 - 4 * LEVEL_RTOL)
         better = None
-        for f in ((step, 1 / step) if not moved else (step,)):
+        g = grad_r.get(r1)
+        if moved:
+            dirs: tuple = (step,)
+        elif g is not None and g != 0.0:
+            # the margin's sensitivity just below this root points uphill: one neighbour, not two
+            dirs = (max(step, 1 / step),) if g > 0 else (min(step, 1 / step),)
+        else:
+            dirs = (step, 1 / step)
+        for f in dirs:
             lt, _, _ = lam(t_try, r1 * f)            # both directions compared on the first move
             if lt is not None and lt >= LAM_TARGET and (better is None or lt > better[1]):
                 better = (r1 * f, lt, f)
@@ -249,12 +263,13 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, o
             break
         t_best = t_new
     pts = sorted(((achieved(v), r * k3, a2, v) for (t, r), v in found.items()), key=lambda p: p[0])
-    pts = pts[:MAX_EXACT_TRIES - 1]
-    # a last candidate with room to spare: the max-margin point POLISH above the best level (the
-    # points at the root have margins just above LAM_TARGET, which rounding can eat at large d2)
-    n_found = len(found)
-    lam(t_best * (1 + POLISH), r1)
-    if len(found) > n_found:
-        v = found[(t_best * (1 + POLISH), r1)]
-        pts.append((achieved(v), r1 * k3, a2, v))
-    return pts
+    t_pol, r_pol = t_best * (1 + POLISH), r1
+
+    def polish():
+        """A last candidate with room to spare, solved only when the others fail the exact check:
+        the max-margin point POLISH above the best level (the points at the root have margins
+        just above LAM_TARGET, which rounding can eat at large d2)."""
+        lam(t_pol, r_pol)
+        v = found.get((t_pol, r_pol))
+        return None if v is None else (achieved(v), r_pol * k3, a2, v)
+    return pts[:MAX_EXACT_TRIES - 1], polish
