@@ -10,13 +10,15 @@ import statistics
 import sys
 import time
 
-from gainsynth import symbolic
+from gainsynth import patterns, symbolic
 from gainsynth.families import prop1_lmi as prop1
+from gainsynth.families import prop1_symbolic
 from gainsynth.gains import PAPER_L, Gains
 
 
 def clear_caches() -> None:
-    for f in (symbolic.paper_decomposition, symbolic._lambdified, prop1.symbolic_system, prop1.structural_proof):
+    """Forget the per-process caches (the on-disk proof cache too: GAINSYNTH_CACHE_DIR=off to skip it)."""
+    for f in (symbolic.paper_decomposition, prop1_symbolic.symbolic_system, prop1_symbolic.structural_proof):
         f.cache_clear()
 
 
@@ -26,9 +28,9 @@ def one_run(reduced: bool, fresh: bool, solver: str) -> dict:
     g = Gains(30, 1, 0.5, 0.001)
     t0 = time.perf_counter()
     data = prop1.Prop1Data(g, 1.0, 1.0, PAPER_L)
-    symbolic.numeric_patterns(g.as_tuple())
+    patterns.numeric_patterns(g.as_tuple())
     t1 = time.perf_counter()
-    proof = prop1.structural_proof()
+    proof = prop1_symbolic.structural_proof()
     w = prop1.witness(g, 1.0)
     t2 = time.perf_counter()
     prop1.solve_prop1(data, solver=solver, reduced=reduced, witness=w)

@@ -15,10 +15,12 @@ a proof found with symbolic parameters holds for every admissible value.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
-import sympy as sp
+if TYPE_CHECKING:      # SymPy is imported where it is used: loading a cached proof needs no SymPy
+    import sympy as sp
 
 
 @dataclass
@@ -26,7 +28,7 @@ class Constraint:
     """A symbolic LMI: ``matrix <= 0`` or ``>= 0``; ``strict`` asks ``< 0``/``> 0``."""
 
     name: str
-    matrix: sp.Matrix
+    matrix: Any                      # a SymPy Matrix
     sense: str                       # "<=0" or ">=0"
     row_labels: Sequence[str]
     strict: bool = False
@@ -55,6 +57,7 @@ class StructuralResult:
 
 def _safe_coefficient(c, positive: set) -> bool:
     """True if ``c`` is non-zero for every admissible parameter value."""
+    import sympy as sp
     c = sp.factor(c)
     if c.is_number:
         return c != 0
@@ -82,6 +85,7 @@ def facial_reduction(constraints: Sequence[Constraint], variables: Sequence[sp.S
     positive : parameters known to be > 0 (safe pivots).
     var_names : readable names of variables for the proof text.
     """
+    import sympy as sp
     pos = set(positive)
     vset = set(variables)
     subs: dict = {}

@@ -13,12 +13,12 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from gainsynth import symbolic
+from gainsynth import patterns
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import MethodResult, Recheck, Verdict, build_options
-from gainsynth.families.prop1_lmi import (P1_MARGIN, Prop1Data, Witness, descriptor_lmi, kron_full,
-                                         numeric_lmi, structural_proof, witness, witness_identity,
-                                         witness_value)
+from gainsynth.families.prop1_lmi import (P1_MARGIN, Prop1Data, Witness, descriptor_lmi, exact_structural_check,
+                                         kron_full, numeric_lmi, witness, witness_form_holds, witness_value)
+from gainsynth.families.prop1_symbolic import structural_proof
 from gainsynth.gains import DisturbanceBound, Gains, decimal_fraction, positive
 
 __all__ = ["Prop1Options", "Prop1Family", "solve_prop1"]
@@ -89,25 +89,28 @@ class Prop1Family:
         gamma, beta, solver, reduced = opts.gamma, opts.beta, opts.solver, opts.reduced
         L_w = disturbance.L if opts.L_w is None else opts.L_w
         data = Prop1Data(gains, gamma, beta, L_w)
-        proof = structural_proof()
+        proof = structural_proof()                   # symbolic, for every gain set (cached on disk)
+        exact_infeasible, exact_reason = exact_structural_check(data)   # re-done for these numbers
         wit = witness(gains, gamma)
         evidence: dict = {
             "gamma": gamma, "beta": beta, "K_xi": f"I/L_w^2 with L_w = {L_w:g}",
             "witness": wit.to_json(),
             "structural_proof": proof.proof_lines(),
-            "structural_infeasible": proof.infeasible,
+            "structural_infeasible": proof.infeasible and exact_infeasible,
+            "structural_exact_check": exact_reason,
         }
         if solver:
             evidence["solver_run"] = solve_prop1(data, solver=solver, reduced=reduced, witness=wit)
         sound = wit.A1v_is_zero and wit.form_identity_holds
-        if sound or proof.infeasible:
+        structural = evidence["structural_infeasible"]
+        if sound or structural:
             parts = []
             if sound:
                 parts.append("A1 is singular (its second block row is zero), so for v = ({}) with "
                              "A1 v = 0 and rho = [v; 0; 0], rho^T Psi1 rho = gamma v^T P1 v > 0 for "
                              "every P1 > 0, i.e. Psi1 <= 0 fails (checked exactly)"
                              .format(", ".join(str(x) for x in wit.v)))
-            if proof.infeasible:
+            if structural:
                 parts.append("the zero diagonal blocks of Psi2..Psi5 force a diagonal entry of P1 "
                              "to 0 (facial reduction, see `gainsynth explain prop1`)")
             reason = ("Proposition 1 is infeasible for every gain set: "
@@ -126,8 +129,9 @@ class Prop1Family:
     def verify_data(self, data: dict, gains: Gains, disturbance: DisturbanceBound) -> Recheck:
         """Re-derive ``infeasible`` exactly: v != 0, A1 v = 0, gamma > 0.
 
-        Then rho^T Psi1 rho = gamma v^T P1 v > 0 for every P1 > 0 (the symbolic identity is
-        re-checked too).  Anything less re-derives ``unknown``.
+        Then rho^T Psi1 rho = gamma v^T P1 v > 0 for every P1 > 0 (the identity is re-checked
+        exactly for these gains, v and gamma, on Psi1 as built by ``descriptor_lmi``).  Anything
+        less re-derives ``unknown``.
         """
         unknown = Verdict.UNKNOWN
         if not isinstance(data, dict) or data.get("kind") != "prop1-infeasibility":
@@ -141,12 +145,12 @@ class Prop1Family:
             return Recheck(unknown, "v must be a non-zero 4-vector")
         if gamma <= 0:
             return Recheck(unknown, "gamma must be > 0")
-        A, _ = symbolic.exact_patterns(gains.as_fractions())
+        A, _ = patterns.exact_patterns(gains.as_fractions())
         r = [sum(A[0][i, j] * v[j] for j in range(4)) for i in range(4)]
         if any(x != 0 for x in r):
             return Recheck(unknown, f"A1 v != 0 (residual {[str(x) for x in r]}): not a witness")
-        if not witness_identity():
-            return Recheck(unknown, "the symbolic identity rho^T Psi1 rho = gamma v^T P1 v + 2 v^T P2 A1 v failed")
+        if not witness_form_holds(gains, v, gamma):
+            return Recheck(unknown, "the exact identity rho^T Psi1 rho = gamma v^T P1 v failed")
         return Recheck(Verdict.INFEASIBLE, "A1 v = 0 exactly with v != 0: rho^T Psi1 rho = gamma v^T P1 v > 0 "
                                            "for every P1 > 0, so Psi1 <= 0 fails")
 
@@ -172,7 +176,7 @@ def solve_prop1(data: Prop1Data, *, solver: str = "CLARABEL", reduced: bool = Tr
     from gainsynth.solve import SolveStatus, solve
     from gainsynth.verify import float_check
 
-    A, _ = symbolic.numeric_patterns(data.gains.as_tuple())
+    A, _ = patterns.numeric_patterns(data.gains.as_tuple())
     if not reduced:
         A = [kron_full(a) for a in A]
     m = A[0].shape[0]

@@ -14,24 +14,23 @@ They are infeasible for every gain set and every gamma > 0 (two independent
 proofs, both produced by the tool: the facial reduction of
 :mod:`gainsynth.structural`, and an exact witness from the null vector of A1).
 
-This module holds the mathematics only (no family, no solver): the builder
-:func:`descriptor_lmi`, the symbolic system, the facial reduction and the exact witness.
-The family (:mod:`gainsynth.families.prop1`) and the explanation
-(:mod:`gainsynth.explain`) both build on it.
+This module holds the mathematics only (no family, no solver, no SymPy): the builder
+:func:`descriptor_lmi`, the LMIs for one gain set in exact arithmetic with the facial reduction
+re-done on them, and the exact witness.  The gain-symbolic system and proof (SymPy) are in
+:mod:`gainsynth.families.prop1_symbolic`.  The family (:mod:`gainsynth.families.prop1`) and the
+explanation (:mod:`gainsynth.explain`) both build on it.
 """
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from fractions import Fraction
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
-import sympy as sp
 
-from gainsynth import symbolic
+from gainsynth import patterns
+from gainsynth.exact_forms import Affine, ExactConstraint, exact_facial_reduction, variables
 from gainsynth.gains import Gains
-from gainsynth.structural import Constraint, StructuralResult, facial_reduction
 
 #: Margin used for the strict requirement P1 > 0 in the numerical SDP.
 P1_MARGIN = 1e-6
@@ -90,7 +89,7 @@ def kron_full(pattern: np.ndarray) -> np.ndarray:
 
 def numeric_lmi(data: Prop1Data, P: dict, *, reduced: bool = True) -> list[np.ndarray]:
     """Psi1..Psi5 as float arrays at given P (4x4 reduced or 12x12 full)."""
-    A, _B = symbolic.numeric_patterns(data.gains.as_tuple())
+    A, _B = patterns.numeric_patterns(data.gains.as_tuple())
     if not reduced:
         A = [kron_full(a) for a in A]
     m = A[0].shape[0]
@@ -98,42 +97,42 @@ def numeric_lmi(data: Prop1Data, P: dict, *, reduced: bool = True) -> list[np.nd
     return descriptor_lmi(A, data.gamma, data.beta, K, P["P1"], P["P2"], P["P3"], P["P4"])
 
 
-# ---- structural proof (gain-symbolic, computed once per process) ------------
+# ---- the LMIs in exact arithmetic, for one gain set ------------------------------
 
-def _row_labels(m=4):
-    return [f"{b}{i + 1}" for b in BLOCK_NAMES for i in range(m)]
+def exact_system(gains: Gains, gamma, beta, L_w) -> tuple[list[np.ndarray], np.ndarray]:
+    """Psi1..Psi5 (reduced) and P1 as object arrays of exact affine forms in the P-variables.
 
-
-@functools.cache
-def symbolic_system():
-    """Symbolic Psi1..Psi5 (reduced), P1 > 0, variables and readable names."""
-    dec = symbolic.paper_decomposition()
-    g, b, Lw = sp.symbols("gamma beta L_w", positive=True)
-    m = dec.m
-    P1 = sp.Matrix(m, m, lambda i, j: sp.Symbol(f"p1_{min(i, j) + 1}{max(i, j) + 1}"))
-    P2, P3, P4 = (sp.Matrix(m, m, lambda i, j, q=q: sp.Symbol(f"p{q}_{i + 1}{j + 1}")) for q in (2, 3, 4))
-    psis = descriptor_lmi(list(dec.A), g, b, sp.eye(m) / Lw**2, P1, P2, P3, P4,
-                          bmat=lambda rows: sp.Matrix(sp.BlockMatrix(rows)), zeros=sp.zeros)
-    variables = sorted({s for M in (P1, P2, P3, P4) for s in M.free_symbols}, key=str)
-    names = {}
-    for q, M in zip((1, 2, 3, 4), (P1, P2, P3, P4)):
-        for i in range(m):
-            for j in range(m):
-                names[M[i, j]] = f"P{q}[{i + 1},{j + 1}]"
-    labels = _row_labels(m)
-    cons = [Constraint(f"Ψ{i + 1}", M, "<=0", labels) for i, M in enumerate(psis)]
-    cons.append(Constraint("P1", P1, ">=0", [f"{i + 1}" for i in range(m)], strict=True))
-    params = (g, b, Lw) + tuple(dec.k)
-    return cons, variables, names, params
+    The gains, gamma, beta and L_w are converted exactly (``Fraction(x)``); the entries are
+    :class:`~gainsynth.exact_forms.Affine` forms in ``p1_ij`` (symmetric), ``p2_ij``, ``p3_ij``,
+    ``p4_ij``, built by :func:`descriptor_lmi` itself.  No SymPy.
+    """
+    A, _ = patterns.exact_patterns(gains.as_fractions())
+    m = A[0].shape[0]
+    P1, P2, P3, P4 = (np.array(variables(f"p{q}", m, symmetric=q == 1), dtype=object) for q in (1, 2, 3, 4))
+    K = np.empty((m, m), dtype=object)
+    K.fill(Fraction(0))
+    for i in range(m):
+        K[i, i] = 1 / Fraction(L_w) ** 2
+    psis = descriptor_lmi(list(A), Fraction(gamma), Fraction(beta), K, P1, P2, P3, P4,
+                          zeros=lambda k: np.full((k, k), Fraction(0), dtype=object))
+    return psis, P1
 
 
-@functools.cache
-def structural_proof() -> StructuralResult:
-    """Facial reduction of Proposition 1 for symbolic gains (k1, k3 > 0; k2, k4 >= 0)."""
-    cons, variables, names, params = symbolic_system()
-    g, b, Lw, k1, k2, k3, k4 = params
-    # Only k1, k3 (and gamma, beta, L_w) are safe pivots: k2 = k4 = 0 is admissible.
-    return facial_reduction(cons, variables, positive=[g, b, Lw, k1, k3], var_names=names)
+def exact_structural_check(data: Prop1Data) -> tuple[bool, str]:
+    """The facial reduction of Proposition 1 re-done for these numbers, in exact arithmetic.
+
+    Independent of the symbolic proof (:func:`gainsynth.families.prop1_symbolic.structural_proof`)
+    and of SymPy: the LMIs are built by :func:`descriptor_lmi` on exact affine forms and reduced
+    by :func:`gainsynth.exact_forms.exact_facial_reduction`.
+
+    Returns
+    -------
+    infeasible, reason : bool, str
+    """
+    psis, P1 = exact_system(data.gains, data.gamma, data.beta, data.L_w)
+    cons = [ExactConstraint(f"Psi{i + 1}", M.tolist()) for i, M in enumerate(psis)]
+    cons.append(ExactConstraint("P1", P1.tolist(), strict=True))
+    return exact_facial_reduction(cons)
 
 
 # ---- exact witness -------------------------------------------------------------
@@ -144,7 +143,7 @@ class Witness:
 
     v: list[Fraction]                    # per-axis 4-vector, A1 v = 0
     A1v_is_zero: bool
-    form_identity_holds: bool            # rho^T Psi1 rho == gamma v^T P1 v identically
+    form_identity_holds: bool            # rho^T Psi1 rho == gamma v^T P1 v for every P (exact)
     vPv_expression: str
 
     def to_json(self) -> dict:
@@ -158,7 +157,7 @@ class Witness:
 def null_vector(k) -> list[Fraction]:
     """An exact rational null vector of the scalar pattern of A1 for rational gains."""
     from gainsynth.verify import exact_nullspace
-    A, _ = symbolic.exact_patterns(k)
+    A, _ = patterns.exact_patterns(k)
     ns = exact_nullspace(A[0])
     if not ns:  # pragma: no cover - A1 always has a zero row
         raise ArithmeticError("A1 unexpectedly non-singular")
@@ -167,31 +166,28 @@ def null_vector(k) -> list[Fraction]:
     return [x / piv for x in v]
 
 
-@functools.cache
-def witness_identity() -> bool:
-    """Check once, for symbolic v, gains and P: rho^T Psi1 rho = gamma v^T P1 v + 2 v^T P2 A1 v.
+def witness_form_holds(gains: Gains, v: Sequence[Fraction], gamma) -> bool:
+    """Check exactly, for these gains and v: rho^T Psi1 rho = gamma v^T P1 v for every P.
 
-    rho = [v; 0; 0].  With A1 v = 0 (checked exactly per gain set) the form is
-    gamma v^T P1 v, which is > 0 for every P1 > 0.
+    rho = [v; 0; 0].  Both sides are exact affine forms in the P-variables, Psi1 is built by
+    :func:`descriptor_lmi` (beta and K_xi only enter the block rho does not see); they agree iff
+    A1 v = 0 makes the P2 terms vanish.  Then the form is > 0 for every P1 > 0.
     """
-    cons, variables, names, params = symbolic_system()
-    g = params[0]
-    dec = symbolic.paper_decomposition()
-    vs = sp.Matrix(sp.symbols("v1:5"))
-    rho = sp.Matrix.vstack(vs, sp.zeros(8, 1))
-    psi1 = cons[0].matrix
-    P1 = cons[-1].matrix
-    P2 = sp.Matrix(4, 4, lambda i, j: sp.Symbol(f"p2_{i + 1}{j + 1}"))
-    lhs = (rho.T * psi1 * rho)[0, 0]
-    rhs = g * (vs.T * P1 * vs)[0, 0] + 2 * (vs.T * P2 * dec.A[0] * vs)[0, 0]
-    return sp.expand(lhs - rhs) == 0
+    psis, P1 = exact_system(gains, gamma, 1, 1)
+    psi1 = psis[0]
+    m = P1.shape[0]
+    rho = list(v) + [Fraction(0)] * (psi1.shape[0] - m)
+    lhs = sum((rho[i] * psi1[i, j] * rho[j] for i in range(len(rho)) for j in range(len(rho))
+               if rho[i] and rho[j]), Affine())
+    rhs = Fraction(gamma) * sum((v[i] * P1[i, j] * v[j] for i in range(m) for j in range(m)), Affine())
+    return lhs == rhs
 
 
 def witness(gains: Gains, gamma: float) -> Witness:
     """Exact witness that Psi1 <= 0 fails for every P1 > 0 (proof 1)."""
     kq = gains.as_fractions()
     v = null_vector(kq)
-    A, _ = symbolic.exact_patterns(kq)
+    A, _ = patterns.exact_patterns(kq)
     A1v = [sum(A[0][i, j] * v[j] for j in range(4)) for i in range(4)]
     terms = []
     for i in range(4):
@@ -199,7 +195,7 @@ def witness(gains: Gains, gamma: float) -> Witness:
             c = v[i] * v[j]
             if c != 0:
                 terms.append(f"{c}*P1[{i + 1},{j + 1}]")
-    return Witness(v, all(x == 0 for x in A1v), witness_identity(), " + ".join(terms))
+    return Witness(v, all(x == 0 for x in A1v), witness_form_holds(gains, v, gamma), " + ".join(terms))
 
 
 def witness_value(w: Witness, P1: np.ndarray, gamma: float) -> float:
@@ -210,5 +206,5 @@ def witness_value(w: Witness, P1: np.ndarray, gamma: float) -> float:
 
 
 __all__ = ["P1_MARGIN", "BLOCK_NAMES", "Prop1Data", "descriptor_lmi", "kron_full", "numeric_lmi",
-           "symbolic_system", "structural_proof", "Witness", "null_vector", "witness_identity", "witness",
+           "exact_system", "exact_structural_check", "Witness", "null_vector", "witness_form_holds", "witness",
            "witness_value"]

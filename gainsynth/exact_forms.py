@@ -1,0 +1,194 @@
+"""Affine forms with exact rational coefficients, and facial reduction on them (no SymPy).
+
+An LMI that is affine in its decision variables, built for *numeric* gains with
+:class:`fractions.Fraction` arithmetic, has entries that are affine forms
+``c0 + sum_v c_v * v``.  :class:`Affine` is such a form; any builder that uses only ``+``, ``-``,
+scalar ``*`` and ``@`` (e.g. :func:`gainsynth.families.prop1_lmi.descriptor_lmi` on object
+arrays) produces them exactly.
+
+:func:`exact_facial_reduction` is the numeric counterpart of
+:func:`gainsynth.structural.facial_reduction`: a diagonal entry that is identically 0 in a
+semidefinite constraint forces its whole row to 0; each forced entry is a linear equation,
+solved for a variable with a non-zero (exact) coefficient and substituted, to a fixpoint.  A
+diagonal entry of a strict (``> 0``) constraint forced to 0, or a forced entry that is a non-zero
+constant, proves infeasibility for these numbers.  Every step is exact rational arithmetic.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+from numbers import Rational
+
+__all__ = ["Affine", "variables", "ExactConstraint", "exact_facial_reduction"]
+
+
+class Affine:
+    """An affine form ``const + sum(coeffs[v] * v)`` with Fraction coefficients (immutable)."""
+
+    __slots__ = ("const", "coeffs")
+
+    def __init__(self, coeffs: Mapping[str, Fraction] | None = None, const: Rational | int = 0) -> None:
+        self.const = Fraction(const)
+        self.coeffs = {v: Fraction(c) for v, c in (coeffs or {}).items() if c != 0}
+
+    @classmethod
+    def _new(cls, coeffs: dict, const: Fraction) -> Affine:
+        """A form from already-exact parts (internal: no conversion, zeros already dropped)."""
+        out = object.__new__(cls)
+        out.coeffs = coeffs
+        out.const = const
+        return out
+
+    @classmethod
+    def var(cls, name: str) -> Affine:
+        """The form ``1 * name``."""
+        return cls._new({name: Fraction(1)}, Fraction(0))
+
+    @staticmethod
+    def _lift(x) -> Affine:
+        if isinstance(x, Affine):
+            return x
+        if isinstance(x, (int, Fraction)):
+            return Affine._new({}, Fraction(x))
+        raise TypeError(f"an exact affine form combines only with int, Fraction or Affine, not {type(x).__name__}")
+
+    def __add__(self, other) -> Affine:
+        o = other if isinstance(other, Affine) else self._lift(other)
+        if not o.coeffs:
+            return self if o.const == 0 else Affine._new(self.coeffs, self.const + o.const)
+        if not self.coeffs and self.const == 0:
+            return o
+        c = dict(self.coeffs)
+        for v, x in o.coeffs.items():
+            y = c.get(v, 0) + x
+            if y:
+                c[v] = y
+            else:
+                c.pop(v, None)
+        return Affine._new(c, self.const + o.const)
+
+    __radd__ = __add__
+
+    def __neg__(self) -> Affine:
+        return Affine._new({v: -x for v, x in self.coeffs.items()}, -self.const)
+
+    def __sub__(self, other) -> Affine:
+        return self + (-self._lift(other))
+
+    def __rsub__(self, other) -> Affine:
+        return self._lift(other) - self
+
+    def __mul__(self, other) -> Affine:
+        if isinstance(other, Affine):
+            if other.coeffs and self.coeffs:
+                raise TypeError("the product of two non-constant affine forms is not affine")
+            return self * other.const if not other.coeffs else other * self.const
+        if not isinstance(other, (int, Fraction)):
+            raise TypeError(f"an exact affine form scales only by int or Fraction, not {type(other).__name__}")
+        if other == 0:
+            return Affine._new({}, Fraction(0))
+        return Affine._new({v: x * other for v, x in self.coeffs.items()}, self.const * other)
+
+    __rmul__ = __mul__
+
+    def __eq__(self, other) -> bool:
+        try:
+            o = self._lift(other)
+        except TypeError:
+            return NotImplemented
+        return self.const == o.const and self.coeffs == o.coeffs
+
+    def __hash__(self) -> int:
+        return hash((self.const, frozenset(self.coeffs.items())))
+
+    def is_zero(self) -> bool:
+        """True if the form is identically 0."""
+        return self.const == 0 and not self.coeffs
+
+    def substitute(self, subs: Mapping[str, Affine]) -> Affine:
+        """The form with each variable in ``subs`` replaced by its form."""
+        if not subs or not any(v in subs for v in self.coeffs):
+            return self
+        out = Affine(None, self.const)
+        for v, x in self.coeffs.items():
+            out = out + (subs[v] * x if v in subs else Affine({v: x}))
+        return out
+
+    def __repr__(self) -> str:
+        parts = [f"{x}*{v}" for v, x in sorted(self.coeffs.items())]
+        if self.const or not parts:
+            parts.insert(0, str(self.const))
+        return " + ".join(parts)
+
+
+def variables(prefix: str, m: int, *, symmetric: bool = False) -> list[list[Affine]]:
+    """An m x m matrix of variables ``{prefix}_{i}{j}`` (1-based; shared when ``symmetric``)."""
+    def name(i: int, j: int) -> str:
+        if symmetric:
+            i, j = min(i, j), max(i, j)
+        return f"{prefix}_{i + 1}{j + 1}"
+    return [[Affine.var(name(i, j)) for j in range(m)] for i in range(m)]
+
+
+@dataclass(frozen=True)
+class ExactConstraint:
+    """``matrix`` (rows of :class:`Affine`, ints or Fractions) semidefinite; ``strict`` asks ``> 0``."""
+
+    name: str
+    matrix: Sequence[Sequence]
+    strict: bool = False
+
+
+def exact_facial_reduction(constraints: Sequence[ExactConstraint], max_rounds: int = 50) -> tuple[bool, str]:
+    """Propagate forced zeros through semidefinite constraints in exact arithmetic.
+
+    Parameters
+    ----------
+    constraints : sequence of ExactConstraint
+        Each matrix is (negative or positive) semidefinite; the sign does not matter for the
+        deduction (a zero diagonal entry forces its row to 0 either way).
+    max_rounds : int
+        Bound on the fixpoint iterations.
+
+    Returns
+    -------
+    infeasible : bool
+        True if a contradiction was derived (a proof for these numbers).
+    reason : str
+        The contradiction, or why none was found.
+    """
+    subs: dict[str, Affine] = {}
+
+    def entry(M, i: int, j: int) -> Affine:
+        return Affine._lift(M[i][j]).substitute(subs)
+
+    for _ in range(max_rounds):
+        changed = False
+        for con in constraints:
+            M = con.matrix
+            n = len(M)
+            for j in range(n):
+                if not entry(M, j, j).is_zero():
+                    continue
+                for i in range(n):
+                    e = entry(M, i, j)
+                    if i == j or e.is_zero():
+                        continue
+                    if not e.coeffs:
+                        return True, f"{con.name}: a row with a zero diagonal entry has the non-zero constant {e.const}"
+                    v = min(e.coeffs)                     # deterministic pivot: the first variable by name
+                    c = e.coeffs[v]
+                    sol = (e - Affine({v: c})) * (-1 / c)
+                    subs = {w: f.substitute({v: sol}) for w, f in subs.items()}
+                    subs[v] = sol
+                    changed = True
+        for con in constraints:
+            if con.strict:
+                for j in range(len(con.matrix)):
+                    if entry(con.matrix, j, j).is_zero():
+                        return True, (f"diagonal entry {j + 1} of {con.name} is forced to 0, "
+                                      f"contradicting {con.name} > 0")
+        if not changed:
+            return False, "no contradiction: the forced zeros reach a fixpoint"
+    return False, f"no contradiction within {max_rounds} rounds"
