@@ -352,6 +352,9 @@ def clarabel_solve(q, A, b, cones, options: dict | None = None):
     The status string is Clarabel's (``Solved``, ``PrimalInfeasible``, ``MaxIterations`` ...)
     or ``error: <message>``."""
     import clarabel
+
+    from gainsynth._lapack import preload
+    preload()                                   # Clarabel's LAPACK without all of scipy.linalg (~0.3 s)
     st = clarabel_settings(dict(CLARABEL_OPTIONS, **(options or {})))
     n = A.shape[1]
     Asp = A if isinstance(A, _CSC) else _CSC.from_dense(A)
