@@ -45,7 +45,7 @@ def preload() -> bool:
             if spec is None or spec.loader is None:
                 return False
             found[n] = spec
-        for n, spec in found.items():
+        for spec in found.values():
             if spec.name in sys.modules:
                 continue
             module = importlib.util.module_from_spec(spec)
