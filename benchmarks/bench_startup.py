@@ -5,7 +5,9 @@
 Each run is a new interpreter (``python -c "from gainsynth.cli import main; main()" ...``) started
 in the checkout under test, so the package imports from that checkout.  The trees are run
 interleaved (base, main, new, base, ...) so machine load hits all alike; the table gives the
-median and the ratios base / new, main / new.  ``--base`` is a checkout of main (e.g. ``git worktree add
+median and the ratios base / new, main / new (wall time; ``cpu`` is the median user + system
+time of the process, less sensitive to load; numba and BLAS threads can make it exceed wall).
+``--base`` is a checkout of main (e.g. ``git worktree add
 /tmp/gs-base 95bb407``) and ``--main`` another one (today's main); without them only this tree
 is timed.  The on-disk caches (compiled models, Proposition 1's proof, numba) live in
 ``$GAINSYNTH_CACHE_DIR``: by default every run shares it (warm after the first run); with
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shlex
 import statistics
 import subprocess
@@ -46,15 +49,19 @@ def _env(tree: Path) -> dict:
     return env
 
 
-def run_once(tree: Path, args: list[str], cold: bool = False) -> float:
+def run_once(tree: Path, args: list[str], cold: bool = False) -> tuple[float, float]:
+    """(wall seconds, CPU seconds user + system) of one fresh process."""
     env = _env(tree)
     with tempfile.TemporaryDirectory(prefix="gs-cold-") as empty:
         if cold:
             env["GAINSYNTH_CACHE_DIR"] = empty
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t = time.perf_counter()
         subprocess.run([sys.executable, "-c", "from gainsynth.cli import main; main()", *args], cwd=tree, env=env,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
-        return time.perf_counter() - t
+        wall = time.perf_counter() - t
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
 
 
 def heavy_imports(tree: Path, args: list[str]) -> list[str]:
@@ -86,11 +93,15 @@ def main(argv=None) -> None:
         for _, tree in trees:
             run_once(tree, cmd)                   # warm the OS file cache (and, unless --cold, the on-disk caches)
         times: dict = {t: [] for t, _ in trees}
+        cpu: dict = {t: [] for t, _ in trees}
         for _ in range(args.runs):
             for t, tree in trees:
-                times[t].append(run_once(tree, cmd, args.cold))
+                wall, used = run_once(tree, cmd, args.cold)
+                times[t].append(wall)
+                cpu[t].append(used)
         med = {t: statistics.median(v) for t, v in times.items()}
-        cells = "  ".join(f"{t} {med[t]:.3f} s (min {min(times[t]):.3f})" for t, _ in trees)
+        cells = "  ".join(f"{t} {med[t]:.3f} s (min {min(times[t]):.3f}, cpu {statistics.median(cpu[t]):.3f})"
+                          for t, _ in trees)
         ratio = "".join(f"  {t}/new {med[t] / med['new']:.2f}x" for t, _ in trees if t != "new")
         print(f"{label:<36} {cells}{ratio}")
         for t, tree in trees:
