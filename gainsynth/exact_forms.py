@@ -87,7 +87,7 @@ class Affine:
         if not isinstance(other, (int, Fraction)):
             raise TypeError(f"an exact affine form scales only by int or Fraction, not {type(other).__name__}")
         if other == 0:
-            return Affine._new({}, Fraction(0))
+            return _ZERO
         return Affine._new({v: x * other for v, x in self.coeffs.items()}, self.const * other)
 
     __rmul__ = __mul__
@@ -192,3 +192,7 @@ def exact_facial_reduction(constraints: Sequence[ExactConstraint], max_rounds: i
         if not changed:
             return False, "no contradiction: the forced zeros reach a fixpoint"
     return False, f"no contradiction within {max_rounds} rounds"
+
+
+#: The zero form (immutable, shared: products by 0 are frequent in the sparse patterns).
+_ZERO = Affine._new({}, Fraction(0))

@@ -16,6 +16,7 @@ sorting is exact and the same for every ring.  This module imports no SymPy: the
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import functools
 from fractions import Fraction
 
 import numpy as np
@@ -167,10 +168,19 @@ def exact_patterns(k) -> tuple[list[np.ndarray], np.ndarray]:
     A : list of 5 ndarray (4 x 4, dtype object)
     B : ndarray (4 x 5, dtype object)
     """
-    kq = [Fraction(x) for x in k]
-    A, B = assemble(kq)
+    return _exact_patterns(tuple(Fraction(x) for x in k))
+
+
+@functools.lru_cache(maxsize=32)
+def _exact_patterns(kq: tuple) -> tuple[list[np.ndarray], np.ndarray]:
+    """:func:`exact_patterns` for exact gains, memoised (a certify asks for the same gains several
+    times); the arrays are read-only so that no caller can change what the next one gets."""
+    A, B = assemble(list(kq))
     m = len(PAPER_CHI)
-    return ([_dense(a, (m, m), Fraction(0)) for a in A], _dense(B, (m, len(PAPER_XI_BAR)), Fraction(0)))
+    out = [_dense(a, (m, m), Fraction(0)) for a in A], _dense(B, (m, len(PAPER_XI_BAR)), Fraction(0))
+    for arr in (*out[0], out[1]):
+        arr.setflags(write=False)
+    return list(out[0]), out[1]
 
 
 def numeric_patterns(k) -> tuple[list[np.ndarray], np.ndarray]:

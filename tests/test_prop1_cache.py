@@ -205,3 +205,14 @@ def test_numeric_patterns_are_the_exact_ones_rounded():
     A, B = patterns.numeric_patterns((30, 1, 0.5, 0.001))
     Ae, Be = patterns.exact_patterns((30, 1, 0.5, 0.001))
     assert all(np.array_equal(a, ae.astype(float)) for a, ae in zip(A, Ae)) and np.array_equal(B, Be.astype(float))
+
+
+def test_memoised_exact_patterns_are_read_only():
+    from gainsynth import patterns
+    A, B = patterns.exact_patterns((30, 1, 0.5, 0.001))
+    with pytest.raises(ValueError):
+        A[0][0, 0] = Fraction(7)
+    with pytest.raises(ValueError):
+        B[0, 0] = Fraction(7)
+    A2, _ = patterns.exact_patterns((Fraction(30), 1, Fraction(1, 2), 0.001))
+    assert all((a == b).all() for a, b in zip(A, A2))

@@ -17,6 +17,7 @@ from gainsynth import patterns
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import MethodResult, Recheck, Verdict, build_options
 from gainsynth.families.prop1_lmi import (P1_MARGIN, Prop1Data, Witness, descriptor_lmi, exact_structural_check,
+                                         exact_system,
                                          kron_full, numeric_lmi, witness, witness_form_holds, witness_value)
 from gainsynth.families.prop1_symbolic import structural_proof
 from gainsynth.gains import DisturbanceBound, Gains, decimal_fraction, positive
@@ -90,8 +91,9 @@ class Prop1Family:
         L_w = disturbance.L if opts.L_w is None else opts.L_w
         data = Prop1Data(gains, gamma, beta, L_w)
         proof = structural_proof()                   # symbolic, for every gain set (cached on disk)
-        exact_infeasible, exact_reason = exact_structural_check(data)   # re-done for these numbers
-        wit = witness(gains, gamma)
+        system = exact_system(gains, gamma, beta, L_w)              # exact affine forms, built once
+        exact_infeasible, exact_reason = exact_structural_check(data, system)   # re-done for these numbers
+        wit = witness(gains, gamma, system)
         evidence: dict = {
             "gamma": gamma, "beta": beta, "K_xi": f"I/L_w^2 with L_w = {L_w:g}",
             "witness": wit.to_json(),

@@ -99,7 +99,7 @@ def numeric_lmi(data: Prop1Data, P: dict, *, reduced: bool = True) -> list[np.nd
 
 # ---- the LMIs in exact arithmetic, for one gain set ------------------------------
 
-def exact_system(gains: Gains, gamma, beta, L_w) -> tuple[list[np.ndarray], np.ndarray]:
+def exact_system(gains: Gains, gamma, beta, L_w, *, only_psi1: bool = False) -> tuple[list[np.ndarray], np.ndarray]:
     """Psi1..Psi5 (reduced) and P1 as object arrays of exact affine forms in the P-variables.
 
     The gains, gamma, beta and L_w are converted exactly (``Fraction(x)``); the entries are
@@ -113,12 +113,12 @@ def exact_system(gains: Gains, gamma, beta, L_w) -> tuple[list[np.ndarray], np.n
     K.fill(Fraction(0))
     for i in range(m):
         K[i, i] = 1 / Fraction(L_w) ** 2
-    psis = descriptor_lmi(list(A), Fraction(gamma), Fraction(beta), K, P1, P2, P3, P4,
+    psis = descriptor_lmi(list(A[:1] if only_psi1 else A), Fraction(gamma), Fraction(beta), K, P1, P2, P3, P4,
                           zeros=lambda k: np.full((k, k), Fraction(0), dtype=object))
     return psis, P1
 
 
-def exact_structural_check(data: Prop1Data) -> tuple[bool, str]:
+def exact_structural_check(data: Prop1Data, system: tuple | None = None) -> tuple[bool, str]:
     """The facial reduction of Proposition 1 re-done for these numbers, in exact arithmetic.
 
     Independent of the symbolic proof (:func:`gainsynth.families.prop1_symbolic.structural_proof`)
@@ -129,7 +129,7 @@ def exact_structural_check(data: Prop1Data) -> tuple[bool, str]:
     -------
     infeasible, reason : bool, str
     """
-    psis, P1 = exact_system(data.gains, data.gamma, data.beta, data.L_w)
+    psis, P1 = system if system is not None else exact_system(data.gains, data.gamma, data.beta, data.L_w)
     cons = [ExactConstraint(f"Psi{i + 1}", M.tolist()) for i, M in enumerate(psis)]
     cons.append(ExactConstraint("P1", P1.tolist(), strict=True))
     return exact_facial_reduction(cons)
@@ -166,14 +166,14 @@ def null_vector(k) -> list[Fraction]:
     return [x / piv for x in v]
 
 
-def witness_form_holds(gains: Gains, v: Sequence[Fraction], gamma) -> bool:
+def witness_form_holds(gains: Gains, v: Sequence[Fraction], gamma, system: tuple | None = None) -> bool:
     """Check exactly, for these gains and v: rho^T Psi1 rho = gamma v^T P1 v for every P.
 
     rho = [v; 0; 0].  Both sides are exact affine forms in the P-variables, Psi1 is built by
     :func:`descriptor_lmi` (beta and K_xi only enter the block rho does not see); they agree iff
     A1 v = 0 makes the P2 terms vanish.  Then the form is > 0 for every P1 > 0.
     """
-    psis, P1 = exact_system(gains, gamma, 1, 1)
+    psis, P1 = system if system is not None else exact_system(gains, gamma, 1, 1, only_psi1=True)
     psi1 = psis[0]
     m = P1.shape[0]
     rho = list(v) + [Fraction(0)] * (psi1.shape[0] - m)
@@ -183,8 +183,11 @@ def witness_form_holds(gains: Gains, v: Sequence[Fraction], gamma) -> bool:
     return lhs == rhs
 
 
-def witness(gains: Gains, gamma: float) -> Witness:
-    """Exact witness that Psi1 <= 0 fails for every P1 > 0 (proof 1)."""
+def witness(gains: Gains, gamma: float, system: tuple | None = None) -> Witness:
+    """Exact witness that Psi1 <= 0 fails for every P1 > 0 (proof 1).
+
+    ``system`` is an :func:`exact_system` for these gains and gamma (any beta, L_w: rho does not
+    see the block they enter) to reuse; built here when omitted."""
     kq = gains.as_fractions()
     v = null_vector(kq)
     A, _ = patterns.exact_patterns(kq)
@@ -195,7 +198,7 @@ def witness(gains: Gains, gamma: float) -> Witness:
             c = v[i] * v[j]
             if c != 0:
                 terms.append(f"{c}*P1[{i + 1},{j + 1}]")
-    return Witness(v, all(x == 0 for x in A1v), witness_form_holds(gains, v, gamma), " + ".join(terms))
+    return Witness(v, all(x == 0 for x in A1v), witness_form_holds(gains, v, gamma, system), " + ".join(terms))
 
 
 def witness_value(w: Witness, P1: np.ndarray, gamma: float) -> float:
