@@ -52,19 +52,23 @@ class Prop1Data:
 
 
 def descriptor_lmi(A: list, gamma, beta, K, P1, P2, P3, P4, *, bmat: Callable = np.block,
-                   zeros: Callable = lambda m: np.zeros((m, m))):
+                   zeros: Callable = lambda m: np.zeros((m, m)), head_only: bool = False):
     """Psi1..Psi5 of (62)-(66) for any array type (float, Fraction objects, CVXPY).
 
     ``A`` holds A1..A5 (full 12x12 or reduced 4x4 patterns; P's of matching size);
     ``bmat`` assembles blocks and ``zeros(m)`` makes a zero block of the array type.
-    Uses only +, -, * and @ so exact arithmetic stays exact.
+    Uses only +, -, * and @ so exact arithmetic stays exact.  ``head_only``: just Psi1's
+    leading (1, 1) block, the one a vector [v; 0; 0] sees (the same expression as in Psi1).
     """
     A1 = A[0]
     m = A1.shape[0]
-    Z = zeros(m)
     T = _transpose
+    head = gamma * P1 + P2 @ A1 + T(A1) @ T(P2)
+    if head_only:
+        return [head]
+    Z = zeros(m)
     psi1 = bmat([
-        [gamma * P1 + P2 @ A1 + T(A1) @ T(P2), P1 - P2 + T(A1) @ T(P3), P2 + T(A1) @ T(P4)],
+        [head, P1 - P2 + T(A1) @ T(P3), P2 + T(A1) @ T(P4)],
         [T(P1 - P2 + T(A1) @ T(P3)), -P3 - T(P3), P3 - T(P4)],
         [T(P2 + T(A1) @ T(P4)), T(P3 - T(P4)), P4 + T(P4) - beta * K],
     ])
@@ -99,7 +103,7 @@ def numeric_lmi(data: Prop1Data, P: dict, *, reduced: bool = True) -> list[np.nd
 
 # ---- the LMIs in exact arithmetic, for one gain set ------------------------------
 
-def exact_system(gains: Gains, gamma, beta, L_w, *, only_psi1: bool = False) -> tuple[list[np.ndarray], np.ndarray]:
+def exact_system(gains: Gains, gamma, beta, L_w, *, head_only: bool = False) -> tuple[list[np.ndarray], np.ndarray]:
     """Psi1..Psi5 (reduced) and P1 as object arrays of exact affine forms in the P-variables.
 
     The gains, gamma, beta and L_w are converted exactly (``Fraction(x)``); the entries are
@@ -113,8 +117,8 @@ def exact_system(gains: Gains, gamma, beta, L_w, *, only_psi1: bool = False) -> 
     K.fill(Fraction(0))
     for i in range(m):
         K[i, i] = 1 / Fraction(L_w) ** 2
-    psis = descriptor_lmi(list(A[:1] if only_psi1 else A), Fraction(gamma), Fraction(beta), K, P1, P2, P3, P4,
-                          zeros=lambda k: np.full((k, k), Fraction(0), dtype=object))
+    psis = descriptor_lmi(list(A), Fraction(gamma), Fraction(beta), K, P1, P2, P3, P4,
+                          zeros=lambda k: np.full((k, k), Fraction(0), dtype=object), head_only=head_only)
     return psis, P1
 
 
@@ -171,14 +175,13 @@ def witness_form_holds(gains: Gains, v: Sequence[Fraction], gamma, system: tuple
 
     rho = [v; 0; 0].  Both sides are exact affine forms in the P-variables, Psi1 is built by
     :func:`descriptor_lmi` (beta and K_xi only enter the block rho does not see); they agree iff
-    A1 v = 0 makes the P2 terms vanish.  Then the form is > 0 for every P1 > 0.
+    A1 v = 0 makes the P2 terms vanish.  Then the form is > 0 for every P1 > 0.  rho's zero tail
+    sees only Psi1's leading block, so without ``system`` only that block is built.
     """
-    psis, P1 = system if system is not None else exact_system(gains, gamma, 1, 1, only_psi1=True)
-    psi1 = psis[0]
+    psis, P1 = system if system is not None else exact_system(gains, gamma, 1, 1, head_only=True)
     m = P1.shape[0]
-    rho = list(v) + [Fraction(0)] * (psi1.shape[0] - m)
-    lhs = sum((rho[i] * psi1[i, j] * rho[j] for i in range(len(rho)) for j in range(len(rho))
-               if rho[i] and rho[j]), Affine())
+    head = psis[0][:m, :m]                   # Psi1's leading block (all of it when head_only)
+    lhs = sum((v[i] * head[i, j] * v[j] for i in range(m) for j in range(m) if v[i] and v[j]), Affine())
     rhs = Fraction(gamma) * sum((v[i] * P1[i, j] * v[j] for i in range(m) for j in range(m)), Affine())
     return lhs == rhs
 
