@@ -336,6 +336,10 @@ def run_sweep(spec: GridSpec, out: Path, *, resume: bool = False, executor: str 
                 writer.write(records)
                 computed += len(records)
                 bar.update(len(records))
+                for rec in records:
+                    # re-derive now, while the workers compute: the summary below re-derives every
+                    # row from the file again and finds these (same evidence) already done
+                    row_verdicts(rec)
                 if on_records is not None:
                     on_records(records)
 
