@@ -88,7 +88,10 @@ class Affine:
             raise TypeError(f"an exact affine form scales only by int or Fraction, not {type(other).__name__}")
         if other == 0:
             return _ZERO
-        return Affine._new({v: x * other for v, x in self.coeffs.items()}, self.const * other)
+        if other == 1:
+            return self
+        return Affine._new({v: (other if x == 1 else x * other) for v, x in self.coeffs.items()},
+                           self.const * other)
 
     __rmul__ = __mul__
 
