@@ -19,6 +19,7 @@ A certificate is reported ``certified`` only when the checks it promises pass.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 from fractions import Fraction
 from collections.abc import Iterable, Mapping
@@ -89,8 +90,12 @@ def ldl_psd(M) -> tuple[bool, int | None]:
     return True, None
 
 
-def _frac(v) -> Fraction:
-    return v if type(v) is Fraction else Fraction(v)
+def _frac(v):
+    """An exact rational entry (Fraction, int or an mpq, unchanged); a float is refused: an exact
+    check of rounded numbers would prove nothing about the exact blocks."""
+    if type(v) is Fraction or isinstance(v, numbers.Rational):
+        return v
+    raise TypeError(f"exact check given a non-rational entry {v!r} ({type(v).__name__})")
 
 
 def integer_scaled(M, extra_denominators: Iterable[int] = ()) -> tuple[list[list[int]], int]:

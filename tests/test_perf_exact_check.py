@@ -120,3 +120,35 @@ def test_zero_pivot_with_nonzero_column_fails_and_zero_block_passes():
     assert ldl_psd_int([]) == (True, None)
     with pytest.raises(ValueError):
         ldl_psd_int([[1, 2], [3, 4]])
+
+
+# ------------------------------------------------------------------ GMP rationals in the re-check
+def test_gmp_rationals_rebuild_the_same_blocks_and_verdicts():
+    """verify_exact_data converts the certificate's Fractions to gmpy2 mpq: the blocks it rebuilds
+    are entry for entry the Fraction ones, and so are the verdicts (also for a broken certificate)."""
+    from gainsynth._rational import fast_rationals, mpq
+    from gainsynth.families import ellipsoid_exact as X
+    from gainsynth.families.ellipsoid import EllipsoidFamily
+    from gainsynth.gains import DisturbanceBound, Gains
+
+    for k in [(30, 1, 0.5, 0.001), (14, 1, 5, 0.001), (10, 0, 1, 0)]:
+        ex = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(0.6062, None)).certificate.exact
+        args = (ex["k"], ex["L"] ** 2, ex["alpha1"], ex["alpha2"], ex["P"], ex["tau"], ex["N1"], ex["N2"],
+                ex["x_scale"], ex["fw"], ex["fu"], ex["P_scale"])
+        bq = X.build_check_blocks(*args)
+        bm = X.build_check_blocks(*fast_rationals(args))
+        assert isinstance(bm["weighted"][0][0, 0], type(mpq(1)))
+        for name in bq:
+            assert (bq[name][0] == bm[name][0]).all(), name
+        assert X.verify_exact_data(ex)["passed"]
+        broken = dict(ex, alpha1=ex["alpha1"] * 40)            # far too fast a decay claimed
+        assert not X.verify_exact_data(broken)["passed"]
+
+
+def test_exact_checks_refuse_rounded_numbers():
+    from gainsynth.families.ellipsoid_core import to_array
+    with pytest.raises(TypeError):
+        to_array([[Fraction(1, 3), 0.5], [0.5, Fraction(1)]])
+    with pytest.raises(TypeError):
+        exact_check({"M": (np.array([[1.0, 0.0], [0.0, 1.0]]), ">=0")}, Fraction(0))
+    assert exact_check({"M": (to_array([[Fraction(1), 0], [0, Fraction(1, 2)]]), ">=0")}, Fraction(0)).passed

@@ -21,6 +21,8 @@ This module imports neither a solver nor SymPy.
 from __future__ import annotations
 
 from fractions import Fraction
+
+from gainsynth._rational import mpq as _mpq
 from functools import cache
 
 import numpy as np
@@ -47,14 +49,25 @@ def as_lists(M) -> list:
     return [[M[i, j] for j in range(shape[1])] for i in range(shape[0])]
 
 
+#: entry types that make an array exact (object dtype)
+EXACT_TYPES = (Fraction, type(_mpq(1, 2)))
+
+
 def to_array(M: list) -> np.ndarray:
-    """Nested lists -> numpy array (object dtype when entries are Fractions)."""
+    """Nested lists -> numpy array: object dtype (exact) when an entry is an exact non-integer
+    rational (Fraction or gmpy2 mpq; kept as it is, ints become Fractions), else float.  A float
+    beside exact entries raises TypeError (it would make the "exact" check prove rounded numbers)."""
     flat = [v for row in M for v in row]
-    if any(isinstance(v, Fraction) for v in flat):
+    if any(isinstance(v, EXACT_TYPES) for v in flat):
         out = np.empty((len(M), len(M[0])), dtype=object)
         for i, row in enumerate(M):
             for j, v in enumerate(row):
-                out[i, j] = Fraction(v)
+                if isinstance(v, EXACT_TYPES):
+                    out[i, j] = v
+                elif isinstance(v, int):
+                    out[i, j] = Fraction(v)
+                else:          # a float (or mpfr) among exact entries is a rounded value: refuse it
+                    raise TypeError(f"inexact entry {v!r} ({type(v).__name__}) in an exact matrix")
         return out
     return np.array(M, dtype=float)
 
@@ -154,7 +167,7 @@ def combine(basis: tuple, coeffs, which: int):
 
 def _num(v: Fraction, like):
     """Fraction -> the arithmetic of ``like`` (Fraction stays exact; float/cvxpy get float)."""
-    if isinstance(like, Fraction):
+    if isinstance(like, EXACT_TYPES):
         return v
     return float(v)
 
@@ -177,7 +190,7 @@ def radial_matrices(k):
 
 
 def _half(like):
-    return Fraction(1, 2) if isinstance(like, Fraction) else 0.5
+    return Fraction(1, 2) if isinstance(like, EXACT_TYPES) else 0.5
 
 
 def _twice_PA(P, A) -> list:
@@ -216,7 +229,7 @@ def _radial_form(P, A, alpha, tau0, tau1, L2):
 
 
 def _is_zero(v) -> bool:
-    return isinstance(v, (int, float, Fraction)) and v == 0
+    return isinstance(v, (int, float) + EXACT_TYPES) and v == 0
 
 
 def ellipsoid_forms(k, L2, alpha1, alpha2, P, tau):

@@ -20,6 +20,7 @@ from fractions import Fraction
 import numpy as np
 
 from gainsynth import verify as V
+from gainsynth._rational import fast_rationals
 from gainsynth.families.ellipsoid_conic import Form
 from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
                                               multiplier_basis, multiplier_residual, to_array)
@@ -243,6 +244,7 @@ def verify_exact_data(ex: dict) -> dict:
     if ex.get("form") == "gsta":
         from gainsynth.families.ellipsoid_gsta import verify_gsta_data
         return verify_gsta_data(ex)
+    ex = fast_rationals(ex)               # exact either way; GMP rationals are several times faster
     k = ex["k"]
     zero = {n: tuple(v) for n, v in (ex.get("zero_rows") or {}).items()}
     if ex.get("P_zero_rows"):
