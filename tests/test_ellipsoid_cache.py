@@ -30,6 +30,7 @@ def test_cache_round_trip_and_corruption_is_recompiled(tmp_path, monkeypatch):
 
 def test_cache_can_be_switched_off(tmp_path, monkeypatch):
     monkeypatch.setenv("GAINSYNTH_CACHE_DIR", "off")
-    assert C.cache_dir() is None
+    from gainsynth.conic import cache_dir
+    assert cache_dir() is None
     _sdp()
     assert not list(tmp_path.glob("*"))

@@ -3,11 +3,12 @@ machinery reproduces the block builder, and the duck-typed CSC is what Clarabel 
 import numpy as np
 import pytest
 
+from gainsynth import conic as K
 from gainsynth.families import ellipsoid_conic as C
 from gainsynth.families.ellipsoid import S0
 
 
-def _dense(A: C._CSC) -> np.ndarray:
+def _dense(A: K._CSC) -> np.ndarray:
     D = np.zeros(A.shape)
     for j in range(A.shape[1]):
         sl = slice(A.indptr[j], A.indptr[j + 1])
@@ -44,7 +45,7 @@ def test_fast_and_general_paths_reach_the_same_optimum(sdp):
 def test_csc_from_dense_round_trips():
     rng = np.random.default_rng(3)
     A = rng.normal(size=(7, 5)) * (rng.random((7, 5)) < 0.4)
-    S = C._CSC.from_dense(A)
+    S = K._CSC.from_dense(A)
     np.testing.assert_array_equal(_dense(S), A)
     np.testing.assert_array_equal(S.to_scipy().toarray(), A)
 
@@ -53,7 +54,7 @@ def test_extract_bilinear_rejects_a_non_bilinear_builder():
     def quadratic(theta, v):
         return {"x": np.array([[theta[0] * theta[0] + v[0]]])}
     with pytest.raises(AssertionError):
-        C.extract_bilinear(quadratic, ("x",), 1, 1)
+        K.extract_bilinear(quadratic, ("x",), 1, 1)
 
 
 def test_extract_bilinear_recovers_known_tensors():
@@ -64,7 +65,7 @@ def test_extract_bilinear_recovers_known_tensors():
     def ev(theta, v):
         return {"b": C0 + np.tensordot(theta, Cm, 1) + np.tensordot(v, G0, 1)
                 + np.einsum("m,i,mijk->jk", theta, v, Gm)}
-    parts = C.extract_bilinear(ev, ("b",), 3, 4)
+    parts = K.extract_bilinear(ev, ("b",), 3, 4)
     for got, want in zip(parts, (C0, Cm, G0, Gm)):
         np.testing.assert_allclose(got["b"], want, atol=1e-12)
 
@@ -78,7 +79,7 @@ def test_independent_rows_matches_pivoted_qr_rank_and_span():
         if rng.random() < 0.5:
             A[0] = 0.0                                                  # a zero row is dropped
         b = A @ rng.normal(size=n)                                      # consistent right-hand side
-        As, bs = C.independent_rows(A, b)
+        As, bs = K.independent_rows(A, b)
         nrm = np.linalg.norm(A, axis=1)
         An = A[nrm > 0] / nrm[nrm > 0, None]
         if An.shape[0] == 0:

@@ -48,7 +48,7 @@ def _cvxpy_reference_eps(gains, Ld):
 
 def test_compiled_model_is_the_block_builder():
     sdp = FT._sdp()
-    from gainsynth.families.ellipsoid_conic import bilinear_coeffs
+    from gainsynth.conic import bilinear_coeffs
     rng = np.random.default_rng(7)
     for _ in range(5):
         th, v = rng.normal(size=FT.N_THETA), rng.normal(size=sdp.nv)

@@ -74,13 +74,13 @@ class ConicFiniteTimeSDP:
         m I <= P <= I,  0 <= tau <= 1e4,  |c| <= 1e4,  eps <= 10
 
     (the former CVXPY model, term for term).  The coefficient tensors come from the *same*
-    block builder through :func:`ellipsoid_conic.extract_bilinear` (the ellipsoid's machinery),
+    block builder through :func:`gainsynth.conic.extract_bilinear` (the ellipsoid's machinery),
     so the conic data is the builder's algebra.  Its output is a float candidate only:
     :func:`verify_finite_time` re-checks it exactly.
     """
 
     def __init__(self):
-        from gainsynth.families.ellipsoid_conic import SvecRows, compile_bilinear, model_key, svec_index
+        from gainsynth.conic import SvecRows, compile_bilinear, model_key, svec_index
         self.basis = multiplier_basis(X_EXPS_FINITE_TIME)
         self.keep_c = tuple(rho_free_basis(self.basis))
         nk = len(self.keep_c)
@@ -146,7 +146,7 @@ class ConicFiniteTimeSDP:
     def assemble(self, theta) -> tuple:
         """Clarabel data (q, A, b, cones) at theta = (k1, k2, k3, k4, L_dot^2)."""
         import clarabel
-        from gainsynth.families.ellipsoid_conic import bilinear_coeffs
+        from gainsynth.conic import bilinear_coeffs
         A_lo, b_lo, A_hi, b_hi, A_box, b_box = self._fixed
         A_rows, b_rows = [A_box], [b_box]
         cones = [clarabel.NonnegativeConeT(len(b_box))]
@@ -167,7 +167,7 @@ class ConicFiniteTimeSDP:
 
     def solve(self, gains: Gains, L_dot: float, options: dict | None = None) -> tuple:
         """(Clarabel status string, values dict or None)."""
-        from gainsynth.families.ellipsoid_conic import clarabel_solve
+        from gainsynth.conic import clarabel_solve
         theta = (*(float(v) for v in gains.as_tuple()), float(L_dot) ** 2)
         q, A, b, cones = self.assemble(theta)
         sol, status, dt = clarabel_solve(q, A, b, cones, options)
