@@ -99,6 +99,16 @@ def _key_numbers(name: str, r) -> str:
     nec = e.get("necessary_condition")
     if name == "finite-time" and isinstance(nec, dict) and not nec.get("holds", True):
         return f"k3 = {_fmt(nec.get('k3'))} < L_dot = {_fmt(nec.get('L_dot'))}: not finitely convergent"
+    if name == "finite-time" and r.verdict.value == "certified" and e.get("eps") is not None:
+        return f"decay rate eps = {_fmt(e['eps'])} (give --x0 for the settling-time bound T)"
     if name == "prop1" and "witness" in e:
         return f"witness v = ({', '.join(abbreviate(x) for x in e['witness']['v'])}), A1 v = 0 exactly"
+    if r.verdict.value in ("unknown", "error"):
+        return _first_clause(r.reason)
     return ""
+
+
+def _first_clause(reason: str, width: int = 80) -> str:
+    """The reason's first clause, for the verdict line (the whole reason follows below it)."""
+    text = reason.removeprefix("Not certified: ").split(";")[0].strip().rstrip(".")
+    return text if len(text) <= width else text[:width - 3].rstrip() + "..."

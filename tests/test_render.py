@@ -30,3 +30,15 @@ def test_abbreviate_keeps_short_and_rounds_long():
     assert abbreviate("-1/30") == "-1/30"
     long = "1" + "0" * 40 + "/3"
     assert abbreviate(long).startswith("3.33333e+39 (exact: 42 digits)")
+
+
+def test_every_verdict_line_says_something(run_cli):
+    """An unknown's verdict line carries the reason's first clause (it was empty); a certified
+    finite-time without x0 shows its decay rate."""
+    code, out, _ = run_cli("certify", "--k", "10", "1", "2.1217622392718742", "0.1", "--L", "0.5",
+                           "--method", "finite-time")
+    line = next(ln for ln in out.splitlines() if ln.startswith("*finite-time"))
+    assert code == 1 and "unknown" in line and "decay rate is eps" in line
+    code, out, _ = run_cli("certify", "--k", "30", "1", "5", "0.001", "--method", "finite-time", "--no-sim")
+    line = next(ln for ln in out.splitlines() if ln.startswith("*finite-time"))
+    assert code == 0 and "decay rate eps = " in line
