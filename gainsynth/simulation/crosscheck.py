@@ -102,6 +102,18 @@ class _Findings:
     worst_runs: dict = field(default_factory=dict)
 
 
+#: Longest transient a confirmation run waits for (the non-quick cap of ``_horizon``).
+TRANSIENT_CAP = 120.0
+
+
+def _transient(gains: Gains, bounds: CertifiedBounds, S0: np.ndarray, Z0: np.ndarray, cap: float) -> float:
+    """Transient estimate from these states (see :func:`_horizon`), at most ``cap``."""
+    k1, _, k3, _ = gains.as_tuple()
+    zmax = float(np.max(np.linalg.norm(Z0, axis=-1))) if len(Z0) else 0.0
+    smax = float(np.max(np.linalg.norm(S0, axis=-1))) if len(S0) else 0.0
+    return min(cap, 1.5 * (zmax + 2 * bounds.L) / k3 + 2 * math.sqrt(smax) / k1)
+
+
 def _horizon(gains: Gains, bounds: CertifiedBounds, S0: np.ndarray, Z0: np.ndarray,
              disturbances: list, quick: bool) -> tuple[float, float]:
     """(t_steady, t_final): transient estimate + a window covering slow periodic members.
@@ -109,10 +121,7 @@ def _horizon(gains: Gains, bounds: CertifiedBounds, S0: np.ndarray, Z0: np.ndarr
     The Z channel moves at speed about k3 (plus k4 ||S||), so reaching -xi from Z0 takes about
     (||Z0|| + L)/k3; the S channel reaches its boundary layer in about 2 ||S0||^(1/2)/k1.
     """
-    k1, _, k3, _ = gains.as_tuple()
-    zmax = float(np.max(np.linalg.norm(Z0, axis=-1))) if len(Z0) else 0.0
-    smax = float(np.max(np.linalg.norm(S0, axis=-1))) if len(S0) else 0.0
-    t_tr = 1.5 * (zmax + 2 * bounds.L) / k3 + 2 * math.sqrt(smax) / k1
+    t_tr = _transient(gains, bounds, S0, Z0, cap=math.inf)
     periods = [float(d.params[SQUARE_PERIOD]) for d in disturbances
                if d.kind == SQUARE and d.params[SQUARE_DUTY] < 1]
     window = max([4.0] + [min(2 * p, 20.0) for p in periods])
@@ -249,10 +258,17 @@ def _stage_confirm(gains: Gains, bounds: CertifiedBounds, batch: _Batch, cands: 
         items.sort(key=lambda it: -(it[1] / max(it[3], 1e-300)))
         head, rest = items[:cfg.max_confirm], items[cfg.max_confirm:]
         fine = None
+        t_steady, t_final = batch.t_steady, batch.t_final
         if cfg.confirm:
             idx = np.array([it[0] for it in head])
+            if not has_P and key in ("S_norm", "Z_norm"):
+                # a steady window opened before the transient could end (quick mode caps it at
+                # 12 s; Z moves at about k3) proves nothing: re-run over the uncapped transient
+                t_full = _transient(gains, bounds, res.S0[idx], res.Z0[idx], cap=TRANSIENT_CAP)
+                if t_full > t_steady:
+                    t_steady, t_final = t_full, t_full + (batch.t_final - batch.t_steady)
             fine = simulate(gains, [res.disturbances[res.dist_index[i]] for i in idx], res.S0[idx], res.Z0[idx],
-                            t_final=batch.t_final, dt=dt / 4, t_steady=batch.t_steady, pairing="zip",
+                            t_final=t_final, dt=dt / 4, t_steady=t_steady, pairing="zip",
                             P=bounds.P, gamma=bounds.gamma, beta=bounds.beta, backend=cfg.backend)
         for j, (i, val, tt, bound, what) in enumerate(head):
             msg = (f"{key}: run {labels[i]} ({batch.state_txt(i)}): {what} reached {val:.6g} at t={tt:.4g} s "
@@ -265,11 +281,13 @@ def _stage_confirm(gains: Gains, bounds: CertifiedBounds, batch: _Batch, cands: 
             if key == "envelope":
                 msg = (f"{key}: run {labels[i]} ({batch.state_txt(i)}): V = {st['V_env_excess'][i]:.6g} at "
                        f"t={tt:.4g} s > envelope {bound:.6g} (V0={st['V0'][i]:.4g}, rtol {cfg.rtol:g}, dt={dt:g})")
+            later = (f" for t >= {t_steady:.3g} s" if t_steady != batch.t_steady else "")
             if cfg.exceeds(fv, fb):
-                found.violations.append(msg + f"; confirmed at dt={dt / 4:g}: {fv:.6g}" +
+                found.violations.append(msg + f"; confirmed at dt={dt / 4:g}{later}: {fv:.6g}" +
                                         (" (ratio to envelope)" if key == "envelope" else ""))
             else:
-                found.unconfirmed.append(msg + f"; NOT confirmed at dt={dt / 4:g}: {fv:.6g} (integration error)")
+                why = "still in its transient" if later else "integration error"
+                found.unconfirmed.append(msg + f"; NOT confirmed at dt={dt / 4:g}{later}: {fv:.6g} ({why})")
         for (i, val, _t, bound, what) in rest:
             found.unconfirmed.append(f"{key}: run {labels[i]}: {what} {val:.6g} > {bound:.6g} (not re-run)")
         if rest and any(v.startswith(key + ":") for v in found.violations):
