@@ -223,6 +223,20 @@ class EllipsoidFamily:
             if rep["passed"]:
                 return certificate_from_exact(nz, ex), rep, GSTA_FORM
             statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
+        # the energy outer argument's region is too large for the vertex LMI: the curve variant
+        # (theory.md §II.8b) proves the region with a second V and checks both along all of s
+        from gainsynth.families import ellipsoid_gsta2 as G2
+        t0 = time.perf_counter()
+        got = G2.search_curve(nz.kappa)
+        tally["sec"] += time.perf_counter() - t0
+        tried.append("gsta (curve)")
+        if got is not None:
+            tally["exact_checks"] += 1
+            ex = G2.exact_curve_gsta(nz.k, nz.L, nz.kappa, got)
+            rep = verify_exact_data(ex)
+            if rep["passed"]:
+                return certificate_from_exact(nz, ex), rep, GSTA_FORM
+            statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
         return None
 
     def _verify_point(self, nz, form, vals, a1, a2, statuses):

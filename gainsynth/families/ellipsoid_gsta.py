@@ -328,13 +328,32 @@ def exact_gsta(k, Lq: Fraction, reg: dict, alpha: float, P: np.ndarray) -> dict:
             "alpha1": aq * kq[0] / 2, "alpha2": aq * kq[1], "tau": []}
 
 
+def _verify_curve(ex: dict) -> dict:
+    """The curve variant (theory.md §II.8b): exact curve checks plus P > 0 of both P (float and exact)."""
+    from gainsynth.families.ellipsoid_gsta2 import verify_curve_data
+    try:
+        rep = verify_curve_data(ex)
+        Ps = {n: np.array([[Fraction(v) for v in r] for r in ex[n]["P"]], dtype=object) for n in ("inner", "outer")}
+    except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError) as exc:
+        return {"passed": False, "failures": [f"malformed gsta curve data ({exc})"]}
+    bq: dict[str, Any] = {f"P_{n}": (M, ">=0") for n, M in Ps.items()}
+    bf: dict[str, Any] = {n: (np.array(M, dtype=float), s) for n, (M, s) in bq.items()}
+    fc, xc = V.float_check(bf, FLOAT_REL_MARGIN), V.exact_check(bq, EXACT_MARGIN)
+    fails = rep["failures"] + fc.failures() + xc.failures
+    return {"passed": not fails, "failures": fails, "float": fc, "exact": xc,
+            "min_float_slack": min(b.extreme_eig for b in fc.blocks)}
+
+
 def verify_gsta_data(ex: dict) -> dict:
     """:func:`verify_gsta` on stored data, with kappa re-derived from the gains and L (never trusted)."""
     try:
         kap = normalised_kappa(ex["k"], Fraction(ex["L"]))
     except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
         return {"passed": False, "failures": [f"malformed gsta data ({exc})"]}
-    rep = verify_gsta(dict(ex, kappa=kap))
+    if ex.get("variant") == "curve":
+        rep = _verify_curve(dict(ex, kappa=kap))
+    else:
+        rep = verify_gsta(dict(ex, kappa=kap))
     a = Fraction(ex.get("alpha", 0))
     if rep["passed"] and (Fraction(ex.get("alpha1", -1)) != a * Fraction(ex["k"][0]) / 2
                           or Fraction(ex.get("alpha2", -1)) != a * Fraction(ex["k"][1])):
