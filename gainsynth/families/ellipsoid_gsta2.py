@@ -184,7 +184,7 @@ def _exact_curve(beta, k3, P, A, taus, breaks, tail):
         res = [(a, b, fits(a, b, taus[i])) for a, b in parts]
         if any(r[2] is None for r in res):
             return None
-        for a, b, T in res:
+        for _a, b, T in res:
             outA.append(Aq)
             outT.append(T)
             if b is not None:
