@@ -232,13 +232,21 @@ def search_curve(kappa) -> dict | None:
         got = _bisect(bf, kf, A, _samples(ib, False), len(ib) - 1, False, rb2 * (1 - 1e-6), 4.0)
         if got is not None and (best is None or got[0] < best[0]):
             best = got + (A,)
-    if best is None:
-        return None
-    inner = _exact_curve(beta, k3, best[1], best[3], best[2], ib, False)
+    inner = None if best is None else _exact_curve(beta, k3, best[1], best[3], best[2], ib, False)
     if inner is None:
-        return None
+        inner = _restricted(outer, sbar)        # V_o itself on [0, sbar]: looser, still a certificate
     inner["curve"]["breaks"][-1] = sbar
     return {"outer": outer, "inner": inner, "sbar": sbar}
+
+
+def _restricted(outer: dict, sbar: Fraction) -> dict:
+    """The outer curve certificate restricted to [0, sbar] (each interval a subset of one of its own)."""
+    c = outer["curve"]
+    br = list(c["breaks"]) + [None]
+    n = next(i for i in range(len(br) - 1) if br[i + 1] is None or br[i + 1] >= sbar)
+    return {"P": [list(r) for r in outer["P"]],
+            "curve": {"breaks": list(c["breaks"][:n + 1]) + [sbar], "A": list(c["A"][:n + 1]),
+                      "T": list(c["T"][:n + 1]), "tail": False}}
 
 
 def verify_curve_data(ex: dict) -> dict:
