@@ -6,6 +6,8 @@ traceback), 130 / 143 interrupted by SIGINT / SIGTERM.
 """
 from __future__ import annotations
 
+import re
+
 import json
 import math
 import sys
@@ -80,18 +82,20 @@ def _float_option(name: str, value: str | None) -> float | None:
         raise BadInputError(f"{name} must be a number, got {value!r}") from None
 
 
-def method_options_from_flags(names, *, gamma=None, beta=None, solver=None, x0=None) -> dict:
+def method_options_from_flags(names, *, gamma=None, beta=None, solver=None, x0=None, forms=None) -> dict:
     """Per-method options from the certify/explain flags: each flag reaches only its method.
 
     A flag for a method that is not run is refused (it would have no effect).
     """
     from gainsynth.pipeline import flat_options
-    flags = {"gamma": gamma, "beta": beta, "solver": solver, "x0": None if x0 is None else tuple(x0)}
+    flags = {"gamma": gamma, "beta": beta, "solver": solver, "x0": None if x0 is None else tuple(x0),
+             "forms": tuple(forms) if forms else None}
     try:
         return flat_options({k: v for k, v in flags.items() if v is not None}, names)
     except BadInputError as exc:
-        raise BadInputError(str(exc).replace("option solver", "option --prop1-solver")
-                            .replace("option ", "option --", 1)) from None
+        flag = {"solver": "--prop1-solver", "forms": "--form"}
+        raise BadInputError(re.sub(r"option (\w+)", lambda m: "option " + flag.get(m.group(1), "--" + m.group(1)),
+                                   str(exc), count=1)) from None
 
 
 K_OPTION = typer.Option(None, "--k", metavar="K1 K2 K3 K4",
@@ -119,6 +123,10 @@ def certify(
     solver: str | None = typer.Option(None, "--prop1-solver", metavar="SOLVER",
                                       help="prop1: also pose it to CLARABEL or SCS and show why the "
                                            "answer is rejected."),
+    form: list[str] | None = typer.Option(None, "--form", metavar="FORM",
+                                          help="ellipsoid: only these Lyapunov structures (3-state, energy, "
+                                               "2-state, gsta, gsta-curve; repeatable). gsta-curve (k2 > 0 = k4, "
+                                               "30-90 s) runs only when named."),
     no_sim: bool = typer.Option(False, "--no-sim", help="Skip the adversarial cross-check."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
     save: Path | None = typer.Option(None, "--save", metavar="FILE",
@@ -135,7 +143,7 @@ def certify(
     names = resolve_methods(method)
     if require is None and len(names) == 1:
         require = names[0]
-    options = method_options_from_flags(names, gamma=gamma, beta=beta, solver=solver, x0=x0)
+    options = method_options_from_flags(names, gamma=gamma, beta=beta, solver=solver, x0=x0, forms=form)
     if save is not None:
         from gainsynth.certfile import check_save_target
         check_save_target(save)

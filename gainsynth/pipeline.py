@@ -121,7 +121,7 @@ def method_options(names: Sequence[str], options: Mapping[str, Any] | None) -> d
 
 #: Flat option names (CLI flags, ``[options]`` tables of TOML files) -> the methods they belong to.
 FLAT_OPTIONS = {"gamma": ("prop1",), "beta": ("prop1",), "solver": ("prop1",),
-                "x0": ("ellipsoid", "finite-time")}
+                "x0": ("ellipsoid", "finite-time"), "forms": ("ellipsoid",)}
 
 
 def flat_options(flat: Mapping[str, Any] | None, names: Sequence[str], *, strict: bool = True) -> dict[str, dict]:

@@ -72,3 +72,16 @@ def test_extreme_gains_are_an_honest_unknown_not_a_crash(run_cli, k):
     code, out, err = run_cli("certify", "--k", *k, "--no-sim")
     assert code == 1 and "Traceback" not in out + err and "internal error" not in err
     assert "ellipsoid    unknown" in out and "prop1        infeasible" in out
+
+
+def test_flag_for_a_method_not_run_names_the_flag(run_cli):
+    for args, flag in ((("-m", "ellipsoid", "--prop1-solver", "SCS"), "--prop1-solver"),
+                       (("-m", "prop1", "--form", "energy"), "--form")):
+        code, _, err = run_cli("certify", "--k", 30, 1, 0.5, 0.001, *args)
+        assert code == 2 and f"option {flag} applies to" in err and "---" not in err
+
+
+def test_curve_variant_is_opt_in_and_said_so(run_cli):
+    # k2 > 0 = k4, low k1: the plain gsta form fails; the reason names the opt-in flag (no 30-90 s wait)
+    code, out, _ = run_cli("certify", "--k", 2.29429, 1.16959, 6.86289, 0, "--L", 1.08652, "-m", "ellipsoid", "--no-sim")
+    assert code == 1 and "unknown" in out and "--form gsta-curve" in out

@@ -67,7 +67,13 @@ CASE = ((1.547, 4.468, 0.05714, 0.0), 1.062)               # coverage sample #45
 @pytest.fixture(scope="module")
 def res():
     k, L = CASE
-    return EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None))
+    return EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None), {"forms": ["gsta-curve"]})
+
+
+def test_curve_variant_is_not_tried_unless_asked_for():
+    k, L = CASE
+    r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None), {"forms": ["gsta"]})
+    assert not r.certified and "gsta (curve)" not in r.reason and "--form gsta-curve" in r.reason
 
 
 def test_curve_variant_certifies_where_the_energy_region_is_too_large(res):

@@ -49,7 +49,11 @@ __all__ = ["EllipsoidFamily", "EllipsoidOptions", "EllipsoidCertificate", "FORM_
 
 #: Structures the search may try (``forms_for`` orders them for the gains; "gsta" is tried first
 #: when k2 > 0 = k4, theory.md §II.8).
-FORM_NAMES = ("3-state", "energy", "2-state", "gsta")
+FORM_NAMES = ("3-state", "energy", "2-state", "gsta", "gsta-curve")
+#: Forms tried only when named in the ``forms`` option: the gsta curve variant (theory.md §II.8b)
+#: costs 30-90 s where it is needed (CVXPY rebuilds its problem per solve), which a default certify
+#: or a sweep should not pay for every k2 > 0 = k4 gain set the plain gsta form misses.
+OPT_IN_FORMS = ("gsta-curve",)
 GSTA_FORM = Form("gsta")
 #: A certificate with ||Z|| > LOOSE_Z L gets up to LOOSE_TRIES more s^2 scales (the bound can depend
 #: on d2 by 10-20 % for kappa2 < 1e-4, e.g. k = (26.09, 0.0606, 0.317, 0.0321), L = 0.516).
@@ -71,8 +75,8 @@ class EllipsoidOptions:
     bisect_steps : int
         Bisection steps of the level search (>= 1; more gives a slightly tighter bound).
     forms : str or sequence of str, optional
-        Restrict the Lyapunov structures tried ("3-state", "energy", "2-state"); by default
-        the gains decide.
+        Restrict the Lyapunov structures tried ("3-state", "energy", "2-state", "gsta"); by default
+        the gains decide.  "gsta-curve" (k2 > 0 = k4 only; 30-90 s) is tried only when named here.
     """
 
     x0: tuple[float, ...] | None = None
@@ -149,8 +153,9 @@ class EllipsoidFamily:
         tally = {"n": 0, "sec": 0.0, "exact_checks": 0}
         best = None
         tried: list[str] = []
-        if nz.kappa[1] > 0 and nz.kappa[3] == 0 and (forms is None or "gsta" in forms):
-            best = self._try_gsta(nz, statuses, tally, tried)
+        curve = forms is not None and "gsta-curve" in forms
+        if nz.kappa[1] > 0 and nz.kappa[3] == 0 and (forms is None or "gsta" in forms or curve):
+            best = self._try_gsta(nz, statuses, tally, tried, curve)
         # pass 1: every (s^2 scale, form) from the alpha1 start only; pass 2: with the outer alpha1 grid
         # (a far alpha1 certifies, but looser than the start at a better-scaled d2: try that first)
         plan = [(d2, form, outer) for outer in (False, True) for d2 in d2_candidates(float(nz.kappa[1]))
@@ -170,6 +175,9 @@ class EllipsoidFamily:
                 why += ("; for k2 > 0 with k4 = 0 only the gsta form can work (the 3-state form has no "
                         "certificate to first order in alpha2, theory.md §II.2b) and its inner LMI over "
                         "the region the outer argument needs was not feasible (theory.md §II.8)")
+                if not (forms is not None and "gsta-curve" in forms):
+                    why += ("; its slower curve variant (theory.md §II.8b, 30-90 s) is tried when asked "
+                            "for: --form gsta-curve")
             return self._unknown(why, statuses, t_start, tally)
         cert, report, form = best
         return self._result(gains, disturbance, cert, report, statuses, t_start, tally, x0, form)
@@ -224,8 +232,9 @@ class EllipsoidFamily:
         return got
 
     @staticmethod
-    def _try_gsta(nz, statuses, tally, tried):
-        """The generalized-STA form for k2 > 0, k4 = 0 (theory.md §II.8): (cert, report, form) or None."""
+    def _try_gsta(nz, statuses, tally, tried, curve=False):
+        """The generalized-STA form for k2 > 0, k4 = 0 (theory.md §II.8), then (``curve``, opt-in)
+        its curve variant (§II.8b): (cert, report, form) or None."""
         from gainsynth.families import ellipsoid_gsta as G
         t0 = time.perf_counter()
         reg, cands = G.search_gsta(nz.kappa, statuses)
@@ -239,6 +248,8 @@ class EllipsoidFamily:
             if rep["passed"]:
                 return certificate_from_exact(nz, ex), rep, GSTA_FORM
             statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
+        if not curve:
+            return None
         # the energy outer argument's region is too large for the vertex LMI: the curve variant
         # (theory.md §II.8b) proves the region with a second V and checks both along all of s
         from gainsynth.families import ellipsoid_gsta2 as G2
