@@ -126,7 +126,7 @@ def certify(
     form: list[str] | None = typer.Option(None, "--form", metavar="FORM",
                                           help="ellipsoid: only these Lyapunov structures (3-state, energy, "
                                                "2-state, gsta, gsta-curve; repeatable). gsta-curve (k2 > 0 = k4, "
-                                               "30-90 s) runs only when named."),
+                                               "20-70 s) runs only when named."),
     no_sim: bool = typer.Option(False, "--no-sim", help="Skip the adversarial cross-check."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
     save: Path | None = typer.Option(None, "--save", metavar="FILE",

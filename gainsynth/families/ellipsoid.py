@@ -51,7 +51,7 @@ __all__ = ["EllipsoidFamily", "EllipsoidOptions", "EllipsoidCertificate", "FORM_
 #: when k2 > 0 = k4, theory.md §II.8).
 FORM_NAMES = ("3-state", "energy", "2-state", "gsta", "gsta-curve")
 #: Forms tried only when named in the ``forms`` option: the gsta curve variant (theory.md §II.8b)
-#: costs 30-90 s where it is needed (CVXPY rebuilds its problem per solve), which a default certify
+#: costs 20-70 s where it is needed (CVXPY rebuilds its problem per solve), which a default certify
 #: or a sweep should not pay for every k2 > 0 = k4 gain set the plain gsta form misses.
 OPT_IN_FORMS = ("gsta-curve",)
 GSTA_FORM = Form("gsta")
@@ -76,7 +76,7 @@ class EllipsoidOptions:
         Bisection steps of the level search (>= 1; more gives a slightly tighter bound).
     forms : str or sequence of str, optional
         Restrict the Lyapunov structures tried ("3-state", "energy", "2-state", "gsta"); by default
-        the gains decide.  "gsta-curve" (k2 > 0 = k4 only; 30-90 s) is tried only when named here.
+        the gains decide.  "gsta-curve" (k2 > 0 = k4 only; 20-70 s) is tried only when named here.
     """
 
     x0: tuple[float, ...] | None = None
@@ -176,7 +176,7 @@ class EllipsoidFamily:
                         "certificate to first order in alpha2, theory.md §II.2b) and its inner LMI over "
                         "the region the outer argument needs was not feasible (theory.md §II.8)")
                 if not (forms is not None and "gsta-curve" in forms):
-                    why += ("; its slower curve variant (theory.md §II.8b, 30-90 s) is tried when asked "
+                    why += ("; its slower curve variant (theory.md §II.8b, 20-70 s) is tried when asked "
                             "for: --form gsta-curve")
             return self._unknown(why, statuses, t_start, tally)
         cert, report, form = best
