@@ -34,7 +34,7 @@ def test_section_bound_is_used_and_beats_the_plain_cascade(cert):
     k, L, c = cert
     b = bounds_from_P(c.exact, c.exact["k"], c.exact["L"])
     assert b["S_section"] < b["S_cascade_plain"]
-    assert c.S_norm == pytest.approx(min(b["S_direct"], b["S_section"]))
+    assert c.S_norm == pytest.approx(min(b["S_direct"], b["S_section"], b["S_energy"]))
 
 
 def test_above_the_section_bound_r_decreases_on_the_whole_section(cert):

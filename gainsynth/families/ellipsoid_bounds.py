@@ -1,12 +1,15 @@
 """Bounds read off a verified ellipsoid certificate's exact P (theory.md (Part II) §II.4).
 
-Direct bounds over {V <= 1}, the cascade bound and the section bound on ||S||; the gsta form
-has its own (``ellipsoid_gsta.gsta_bounds``).  Float arithmetic on exact data, rounded outwards.
+Direct bounds over {V <= 1}, the cascade bound, the section bound and the energy cascade on
+||S||; the gsta form has its own direct and cascade bounds (``ellipsoid_gsta.gsta_bounds``), the
+energy cascade applies to it too.  Float arithmetic on exact data, rounded outwards.
 """
 from __future__ import annotations
 
 import math
 from fractions import Fraction
+
+from gainsynth.families.ellipsoid_energy_cascade import energy_cascade
 
 __all__ = ["bounds_from_P", "section_cascade", "SECTION_CELLS"]
 
@@ -17,10 +20,12 @@ def bounds_from_P(ex: dict, k, Lq: Fraction) -> dict:
     ||Z|| <= sqrt((P^-1)_33); ||S|| <= (P^-1)_11 (from s^2 = ||S||) and, in the 3-state form,
     ||S|| <= sqrt((P^-1)_22) (from zeta_2 = S): the smaller is the direct bound.  For the 2-state
     form (zero s^2 row/column) the inverse is that of the 2x2 block on (s, a).  Cascade:
-    k1 r^(1/2) + k2 r = Zmax + L."""
+    k1 r^(1/2) + k2 r = Zmax + L; section (:func:`section_cascade`); energy cascade
+    (:func:`~gainsynth.families.ellipsoid_energy_cascade.energy_cascade`).  The ultimate bound
+    ``S_cascade`` is the smallest of the three, ``S`` the smaller of it and the direct bound."""
     if ex.get("form") == "gsta":
         from gainsynth.families.ellipsoid_gsta import gsta_bounds
-        return gsta_bounds(ex, k, Lq)
+        return _with_energy(gsta_bounds(ex, k, Lq), k, Lq)
     P = ex["P"]
     if P[1][1] == 0 and P[0][1] == 0 and P[1][2] == 0:
         a, b, d = P[0][0], P[0][2], P[2][2]
@@ -45,8 +50,21 @@ def bounds_from_P(ex: dict, k, Lq: Fraction) -> dict:
                             math.sqrt(min(float(inv11), S_casc)))
     S_ult = min(S_casc, S_sec)
     kind = "direct" if S_direct <= S_ult else ("cascade" if S_casc <= S_sec else "section")
-    return {"Z": Z, "S": min(S_direct, S_ult), "kind": kind, "S_direct": S_direct, "S_cascade": S_ult,
-            "S_cascade_plain": S_casc, "S_section": S_sec}
+    return _with_energy({"Z": Z, "S": min(S_direct, S_ult), "kind": kind, "S_direct": S_direct,
+                         "S_cascade": S_ult, "S_cascade_plain": S_casc, "S_section": S_sec}, k, Lq)
+
+
+def _with_energy(b: dict, k, Lq: Fraction) -> dict:
+    """``b`` with the energy cascade from its ||Z|| bound (kind ``energy-cascade`` when it is the
+    smallest ||S|| bound)."""
+    k1, k2, k3, k4 = (float(v) for v in k)
+    S_en = energy_cascade(k1, k2, k3, k4, float(Lq), b["Z"])
+    out = dict(b, S_energy=S_en)
+    if S_en < b["S_cascade"]:
+        out["S_cascade"] = S_en
+        if S_en < b["S"]:
+            out["S"], out["kind"] = S_en, "energy-cascade"
+    return out
 
 
 #: Cells of the section argument (uniform in s), then of the one cell refined.

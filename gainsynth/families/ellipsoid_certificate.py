@@ -80,6 +80,8 @@ class EllipsoidCertificate:
                "beta": self.alpha2 if self.alpha2 > 0 else None}
         if self.S_cascade is not None and self.S_cascade < self.S_direct:
             out["S_ultimate"] = self.S_cascade
+            # the energy cascade's invariant set holds the states of {V <= 1} with S = 0
+            out["S_ultimate_from_rest"] = self.S_bound_kind == "energy-cascade"
         return out
 
     def entry_time(self, S0, Z0, level: float = 1.01) -> float:

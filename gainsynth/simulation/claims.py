@@ -45,6 +45,10 @@ class CertifiedBounds:
         {V <= 1, ||S|| <= S_ultimate} is claimed invariant (and attracting).  Needs ``P``; then
         ``S_norm`` is the bound over the whole ellipsoid.  Checked by a second batch started
         inside that set; the worst steady ||S|| is compared with it.
+    S_ultimate_from_rest : bool
+        The ``S_ultimate`` claim is that of the energy cascade (theory.md §II.4): its invariant set
+        contains every state of {V <= 1} with S = 0 but not all of {V <= 1, ||S|| <= S_ultimate},
+        so the second batch starts at S = 0 (Z on V = 1) only.
     finite_time : bool
         Claim that S reaches 0 (exactly, up to the integrator's sliding resolution) for every
         admissible disturbance; requires ``L_dot``.
@@ -59,6 +63,7 @@ class CertifiedBounds:
     L_dot: float | None = None
     finite_time: bool = False
     S_ultimate: float | None = None
+    S_ultimate_from_rest: bool = False
 
     def __post_init__(self) -> None:
         self.L = positive("L", self.L)
@@ -89,7 +94,8 @@ class CertifiedBounds:
         return {"L": self.L, "S_norm": self.S_norm, "Z_norm": self.Z_norm,
                 "P": None if self.P is None else np.asarray(self.P).tolist(),
                 "gamma": self.gamma, "beta": self.beta, "L_dot": self.L_dot,
-                "finite_time": self.finite_time, "S_ultimate": self.S_ultimate}
+                "finite_time": self.finite_time, "S_ultimate": self.S_ultimate,
+                "S_ultimate_from_rest": self.S_ultimate_from_rest}
 
 
 @dataclass

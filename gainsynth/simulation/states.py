@@ -77,7 +77,8 @@ def initial_states(gains: Gains, bounds: CertifiedBounds, *, quick: bool = True,
 
 def ultimate_states(bounds: CertifiedBounds, *, quick: bool = True,
                     seed: int = 0) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """States inside {V <= 1, ||S|| <= S_ultimate}: S = 0 or ||S|| = S_ultimate, Z on V = 1.
+    """States inside {V <= 1, ||S|| <= S_ultimate}: S = 0 or ||S|| = S_ultimate, Z on V = 1
+    (S = 0 only when ``bounds.S_ultimate_from_rest``: the energy cascade's invariant set).
 
     Parameters
     ----------
@@ -102,8 +103,9 @@ def ultimate_states(bounds: CertifiedBounds, *, quick: bool = True,
     S0, Z0, tags = [], [], []
     for i, zd in enumerate(zdirs):
         zd = np.asarray(zd) / np.linalg.norm(zd)
-        for j, sd in enumerate((np.zeros(3), bounds.S_ultimate * zd, -bounds.S_ultimate * zd,
-                                bounds.S_ultimate * np.cross(zd, e[2] if abs(zd[2]) < 0.9 else e[0]))):
+        starts = (np.zeros(3), bounds.S_ultimate * zd, -bounds.S_ultimate * zd,
+                  bounds.S_ultimate * np.cross(zd, e[2] if abs(zd[2]) < 0.9 else e[0]))
+        for j, sd in enumerate(starts[:1] if bounds.S_ultimate_from_rest else starts):
             if np.linalg.norm(sd) > 0:
                 sd = sd / np.linalg.norm(sd) * bounds.S_ultimate
             # largest Z along zd with V(sd, t zd) <= 1 (V increases with t beyond the minimum)
