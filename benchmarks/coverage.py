@@ -35,6 +35,9 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
+# measure the checkout this script sits in (not whatever gainsynth is installed)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.floors import proven_floor_S, proven_floor_Z
 from gainsynth.gains import DisturbanceBound, Gains
@@ -138,6 +141,7 @@ def main(argv=None) -> None:
     ap.add_argument("--budget", type=int, default=20, help="adversary-search budget of the cross-check")
     ap.add_argument("--no-relay", action="store_true", help="skip the relay attack")
     ap.add_argument("--no-cache", action="store_true", help="recompute the relay attacks")
+    ap.add_argument("--rows", type=Path, default=None, help="also write every row as JSON to this file")
     a = ap.parse_args(argv)
     # this file is named like the ``coverage`` package numba imports: keep its folder off the path
     sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
@@ -157,7 +161,7 @@ def main(argv=None) -> None:
         if r.certified:
             n_cert += 1
             b = r.evidence["bounds"]
-            row.update(S=b["S_norm"], Z=b["Z_norm"])
+            row.update(S=b["S_norm"], Z=b["Z_norm"], kind=b.get("S_bound_kind"))
             fS = proven_floor_S(L, k1, k2, k3, k4)
             row["S_floor"] = fS
             row["Z_floor"] = proven_floor_Z(L)
@@ -184,6 +188,8 @@ def main(argv=None) -> None:
     if not a.no_cache:
         _ATTACK_CACHE.parent.mkdir(parents=True, exist_ok=True)
         _ATTACK_CACHE.write_text(json.dumps(cache))
+    if a.rows is not None:
+        a.rows.write_text(json.dumps(rows, default=str))
     report(rows, time.perf_counter() - t_all)
 
 
@@ -219,8 +225,14 @@ def report(rows, total) -> None:
             print(f"   ||{key}|| bound / proven floor: median {statistics.median(fl):.3f}  p95 {q(fl, 0.95):.3f}  "
                   f"max {max(fl):.3f}")
     for f in sorted(forms):
-        rat = [r["S"] / r["S_att"] for r in cert if r["form"] == f]
-        print(f"   {f:16s} ||S||/attack median {statistics.median(rat):.3f} max {max(rat):.3f}")
+        sub = [r for r in cert if r["form"] == f]
+        rs, rz = ([r[key] / r[f"{key}_att"] for r in sub] for key in ("S", "Z"))
+        print(f"   {f:16s} ||S||/attack median {statistics.median(rs):.3f} p95 {q(rs, 0.95):.3f} max {max(rs):.3f}"
+              f"   ||Z||/attack median {statistics.median(rz):.3f} p95 {q(rz, 0.95):.3f} max {max(rz):.3f}")
+    kinds: dict = {}
+    for r in cert:
+        kinds[r.get("kind")] = kinds.get(r.get("kind"), 0) + 1
+    print("== ||S|| bound kinds: " + ", ".join(f"{k} {c}" for k, c in sorted(kinds.items(), key=lambda x: -x[1])))
     ts = [r["sec"] for r in rows]
     print(f"== certify time per set: median {statistics.median(ts):.3f} s  p95 {q(ts, 0.95):.3f} s  "
           f"max {max(ts):.3f} s  total {sum(ts):.1f} s (wall incl. attacks {total:.1f} s)")
