@@ -79,7 +79,7 @@ def test_paper_case_certified_and_exact(paper):
     ev = paper.evidence
     assert ev["verification"]["exact"] is True
     assert set(ev["bounds"]) >= {"S_norm", "Z_norm", "S_bound_kind"}
-    assert ev["bounds"]["S_bound_kind"] in ("direct", "cascade", "section")
+    assert ev["bounds"]["S_bound_kind"] in ("direct", "cascade", "section", "energy-cascade")
     assert set(ev["lemma1"]) >= {"gamma", "beta", "alpha1", "alpha2"}
     assert ev["alpha1"] > 0 and ev["alpha2"] >= 0
     cert = paper.certificate
