@@ -16,6 +16,12 @@ quantiles of the ||S|| and ||Z|| bounds over the strongest attack:
   adaptive LSODA with events at s = 0 and repeated at rtol/10 (the smaller value counts), and
   the proven floors (``gainsynth.floors``).  That state lies in every attracting invariant set,
   so the run must respect the bounds throughout: exceeding one is a contradiction (listed).
+  Stronger-looking attacks were measured against it on the loosest certified sets and never
+  beat it: planar piecewise-constant directions (24 segments, (1+1)-ES, 800-1500 runs each) and
+  feedback directions mixing u, Z/||Z|| and their perpendiculars (e.g. k = (1.691, 1.156, 1.482, 0),
+  L = 2.948: relay 0.624, best shooting 0.6236, in (L/k1)^2 units); for k4 = 0 the relay is optimal
+  among scalar disturbances (each half-cycle's duration, hence the next |z|, is maximised by xi = L sign(s) by
+  comparison).  The looseness left is in the bounds.
   Attacks are cached in the user cache (``benchmarks/coverage_attacks.json``; they do not
   depend on the code under test, so a baseline run reuses them);
 * for every ``attack-every``-th certified set also ``simulation.crosscheck.cross_check(...,
