@@ -17,8 +17,10 @@ import math
 
 __all__ = ["energy_cascade", "ENERGY_CELLS", "EULER_SLACK"]
 
-#: Euler cells between r_L and the constant-E bound.
-ENERGY_CELLS = 2048
+#: Euler cells between r_L and the constant-E bound.  512 is within 0.1-0.3 % of 2048 on the
+#: paper's case, the loosest gsta and energy sets, at a quarter of the time (~0.5 ms; certify and
+#: every verify or sweep row pay it once).
+ENERGY_CELLS = 512
 #: Relative slack of every Euler slope (covers the float rounding of the slope by many orders).
 EULER_SLACK = 1e-6
 _REL = 1e-12          # relative rounding allowance of a handful of float operations
