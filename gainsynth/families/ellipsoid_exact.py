@@ -266,12 +266,12 @@ def verify_exact_data(ex: dict) -> dict:
     fc = V.float_check(red_f, FLOAT_REL_MARGIN)
     xc = V.exact_check(red_q, EXACT_MARGIN)
     tc = V.exact_check({"tau": tau_q}, Fraction(0))
-    zero_ok = all(Fraction(v) == 0 for vals in zeros_q.values() for v in vals)
+    zero_ok = all(v == 0 for vals in zeros_q.values() for v in vals)
     # the float rebuild of an exactly-zero row is zero up to rounding
     zero_f_ok = all(abs(float(v)) <= 1e-9 * max(1.0, _fnorm(blocks_f[n][0]))
                     for n, vals in zeros_f.items() for v in vals)
     res = multiplier_residual(ex["N1"], ex["N2"], X_EXPS_ELLIPSOID)
-    ident = all(Fraction(v) == 0 for v in res.values())
+    ident = all(v == 0 for v in res.values())
     a_ok = ex["alpha1"] > 0 and ex["alpha2"] >= 0
     passed = fc.passed and xc.passed and tc.passed and ident and a_ok and zero_ok and zero_f_ok
     fails = fc.failures() + xc.failures + tc.failures
