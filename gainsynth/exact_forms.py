@@ -166,6 +166,15 @@ def exact_facial_reduction(constraints: Sequence[ExactConstraint], max_rounds: i
     def entry(M, i: int, j: int) -> Affine:
         return Affine._lift(M[i][j]).substitute(subs)
 
+    def strict_contradiction() -> str:
+        for con in constraints:
+            if con.strict:
+                for j in range(len(con.matrix)):
+                    if entry(con.matrix, j, j).is_zero():
+                        return (f"diagonal entry {j + 1} of {con.name} is forced to 0, "
+                                f"contradicting {con.name} > 0")
+        return ""
+
     for _ in range(max_rounds):
         changed = False
         for con in constraints:
@@ -186,12 +195,12 @@ def exact_facial_reduction(constraints: Sequence[ExactConstraint], max_rounds: i
                     subs = {w: f.substitute({v: sol}) for w, f in subs.items()}
                     subs[v] = sol
                     changed = True
-        for con in constraints:
-            if con.strict:
-                for j in range(len(con.matrix)):
-                    if entry(con.matrix, j, j).is_zero():
-                        return True, (f"diagonal entry {j + 1} of {con.name} is forced to 0, "
-                                      f"contradicting {con.name} > 0")
+                    found = strict_contradiction()         # stop at the first one (same proof)
+                    if found:
+                        return True, found
+        found = strict_contradiction()
+        if found:
+            return True, found
         if not changed:
             return False, "no contradiction: the forced zeros reach a fixpoint"
     return False, f"no contradiction within {max_rounds} rounds"
