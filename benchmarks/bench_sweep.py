@@ -28,7 +28,11 @@ Throughput is measured *after* a warm-up that builds every worker's caches
 pool start-up.  The per-method breakdown comes from the per-method times in
 ``results.jsonl``.
 
-Run:  ``python benchmarks/bench_sweep.py [--points 36] [--methods all] [--skip-naive] [--base DIR]``
+Run:  ``python benchmarks/bench_sweep.py [--points 144] [--methods all] [--skip-naive] [--base DIR]``
+
+The default grid is 12 x 12 = 144 points: at 36 points a 2-worker sweep is over in 0.75 s and the
+last task's tail (the costly k1 = 5 row) is a visible part of it; the sweeps the rate is for are
+larger (the issue's example is 20 x 20 x 5).  ``--points 36`` still runs the former grid.
 """
 from __future__ import annotations
 
@@ -207,7 +211,7 @@ def _in_base(base: Path, points: int, methods: str, label: str) -> dict:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--points", type=int, default=36, help="grid points (k1 x k3, about square)")
+    ap.add_argument("--points", type=int, default=144, help="grid points (k1 x k3, about square)")
     ap.add_argument("--methods", default="all")
     ap.add_argument("--skip-naive", action="store_true")
     ap.add_argument("--skip-dask", action="store_true")

@@ -191,8 +191,9 @@ class SweepSummary:
 
 
 def auto_chunk_size(n_todo: int, workers: int) -> int:
-    """Points per task: about 4 tasks per worker, between 1 and 32 points each."""
-    return max(1, min(32, math.ceil(n_todo / max(1, 4 * workers))))
+    """Points per task: about 8 tasks per worker, between 1 and 32 points each (a grid's costly
+    points cluster, e.g. the lowest k1 row: small tasks keep the workers evenly busy to the end)."""
+    return max(1, min(32, math.ceil(n_todo / max(1, 8 * workers))))
 
 
 class _Stop:
