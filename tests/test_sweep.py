@@ -468,3 +468,21 @@ def test_same_grid_with_nothing_recorded_restarts_without_resume(tmp_path, fake)
     (tmp_path / "o" / RESULTS_FILE).write_bytes(b"")          # e.g. the cluster never started
     s = run_sweep(spec, tmp_path / "o", executor="inline", progress=False)
     assert s.computed == 3 and len(read_lines(tmp_path / "o")) == 3
+
+
+def test_real_sweep_rows_equal_certify_exactly(tmp_path):
+    """The sweep's speed comes from the same code as certify: verdicts and bounds agree bit for bit
+    (two worker processes, so the order and chunking differ from the direct calls)."""
+    import gainsynth
+    spec = GridSpec.build({"k1": "5,30", "k3": "0.5,5"}, "all")
+    run_sweep(spec, tmp_path / "o", executor="process", workers=2, progress=False)
+    rows = [json.loads(line) for line in (tmp_path / "o" / RESULTS_FILE).read_text().splitlines()]
+    assert len(rows) == 4
+    for r in rows:
+        g, d = r["gains"], r["disturbance"]
+        rep = gainsynth.certify((g["k1"], g["k2"], g["k3"], g["k4"]), L=d["L"], L_dot=d["L_dot"], sim=False)
+        for name, key in (("ellipsoid", "ellipsoid"), ("finite-time", "finite_time"), ("prop1", "prop1")):
+            row, res = r["methods"][key], rep[name]
+            assert row["verdict"] == res.verdict.value
+            b = res.evidence.get("bounds", {})
+            assert (row.get("S_norm"), row.get("Z_norm")) == (b.get("S_norm"), b.get("Z_norm"))
