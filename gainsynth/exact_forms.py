@@ -143,7 +143,8 @@ class ExactConstraint:
     strict: bool = False
 
 
-def exact_facial_reduction(constraints: Sequence[ExactConstraint], max_rounds: int = 50) -> tuple[bool, str]:
+def exact_facial_reduction(constraints: Sequence[ExactConstraint], max_rounds: int = 50,
+                           initial: Mapping[str, Affine] | None = None) -> tuple[bool, str]:
     """Propagate forced zeros through semidefinite constraints in exact arithmetic.
 
     Parameters
@@ -153,6 +154,9 @@ def exact_facial_reduction(constraints: Sequence[ExactConstraint], max_rounds: i
         deduction (a zero diagonal entry forces its row to 0 either way).
     max_rounds : int
         Bound on the fixpoint iterations.
+    initial : mapping, optional
+        Forced zeros already proved (:func:`forced_zeros` of a subset of the constraints: a zero
+        forced by some of them is forced by all of them), to start from.
 
     Returns
     -------
@@ -161,7 +165,7 @@ def exact_facial_reduction(constraints: Sequence[ExactConstraint], max_rounds: i
     reason : str
         The contradiction, or why none was found.
     """
-    subs: dict[str, Affine] = {}
+    subs: dict[str, Affine] = dict(initial or {})
 
     def entry(M, i: int, j: int) -> Affine:
         return Affine._lift(M[i][j]).substitute(subs)
@@ -204,6 +208,34 @@ def exact_facial_reduction(constraints: Sequence[ExactConstraint], max_rounds: i
         if not changed:
             return False, "no contradiction: the forced zeros reach a fixpoint"
     return False, f"no contradiction within {max_rounds} rounds"
+
+
+def forced_zeros(constraints: Sequence[ExactConstraint], max_rounds: int = 50) -> dict[str, Affine] | None:
+    """The substitutions that the zero diagonal entries of ``constraints`` force (their fixpoint),
+    or None when they already contradict (a non-zero constant forced to 0)."""
+    subs: dict[str, Affine] = {}
+    for _ in range(max_rounds):
+        changed = False
+        for con in constraints:
+            M = con.matrix
+            for j in range(len(M)):
+                if not Affine._lift(M[j][j]).substitute(subs).is_zero():
+                    continue
+                for i in range(len(M)):
+                    e = Affine._lift(M[i][j]).substitute(subs)
+                    if i == j or e.is_zero():
+                        continue
+                    if not e.coeffs:
+                        return None
+                    v = min(e.coeffs)
+                    c = e.coeffs[v]
+                    sol = (e - Affine({v: c})) * (-1 / c)
+                    subs = {w: f.substitute({v: sol}) for w, f in subs.items()}
+                    subs[v] = sol
+                    changed = True
+        if not changed:
+            return subs
+    return subs
 
 
 #: The zero form (immutable, shared: products by 0 are frequent in the sparse patterns).

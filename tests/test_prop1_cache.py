@@ -216,3 +216,26 @@ def test_memoised_exact_patterns_are_read_only():
         B[0, 0] = Fraction(7)
     A2, _ = patterns.exact_patterns((Fraction(30), 1, Fraction(1, 2), 0.001))
     assert all((a == b).all() for a, b in zip(A, A2))
+
+
+def test_memoised_tail_gives_the_full_reduction_and_system():
+    """Psi2..Psi5 and their forced zeros are memoised by the exact A2..A5: the system and the
+    facial reduction's verdict and reason equal those computed from scratch, gain set by gain set."""
+    from gainsynth.exact_forms import ExactConstraint, exact_facial_reduction
+    from gainsynth.families import prop1_lmi as M
+    from gainsynth.families.prop1_lmi import Prop1Data, exact_structural_check, exact_system
+    from gainsynth.gains import Gains
+
+    rng = np.random.default_rng(5)
+    for _ in range(12):
+        g = Gains(10 ** rng.uniform(0, 2), float(rng.choice([0.0, 10 ** rng.uniform(-2, 1)])),
+                  10 ** rng.uniform(-1.3, 1.3), float(rng.choice([0.0, 10 ** rng.uniform(-4, 0.7)])))
+        data = Prop1Data(g, 0.7, 1.3, 0.6)
+        M._TAIL_SYSTEMS.clear()
+        M._TAIL_ZEROS.clear()
+        fresh_sys = exact_system(g, 0.7, 1.3, 0.6)               # builds the tail
+        cached_sys = exact_system(g, 0.7, 1.3, 0.6)              # reuses it
+        assert all((a == b).all() for a, b in zip(fresh_sys[0], cached_sys[0]))
+        cons = [ExactConstraint(f"Psi{i + 1}", m.tolist()) for i, m in enumerate(fresh_sys[0])]
+        cons.append(ExactConstraint("P1", fresh_sys[1].tolist(), strict=True))
+        assert exact_structural_check(data, cached_sys) == exact_facial_reduction(cons)
