@@ -15,7 +15,7 @@ constant, proves infeasibility for these numbers.  Every step is exact rational 
 """
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from numbers import Rational
@@ -165,77 +165,71 @@ def exact_facial_reduction(constraints: Sequence[ExactConstraint], max_rounds: i
     reason : str
         The contradiction, or why none was found.
     """
-    subs: dict[str, Affine] = dict(initial or {})
-
-    def entry(M, i: int, j: int) -> Affine:
-        return Affine._lift(M[i][j]).substitute(subs)
-
-    def strict_contradiction() -> str:
+    def strict_contradiction(subs: dict) -> str:
         for con in constraints:
             if con.strict:
                 for j in range(len(con.matrix)):
-                    if entry(con.matrix, j, j).is_zero():
+                    if _entry(con.matrix, j, j, subs).is_zero():
                         return (f"diagonal entry {j + 1} of {con.name} is forced to 0, "
                                 f"contradicting {con.name} > 0")
         return ""
 
-    for _ in range(max_rounds):
-        changed = False
-        for con in constraints:
-            M = con.matrix
-            n = len(M)
-            for j in range(n):
-                if not entry(M, j, j).is_zero():
-                    continue
-                for i in range(n):
-                    e = entry(M, i, j)
-                    if i == j or e.is_zero():
-                        continue
-                    if not e.coeffs:
-                        return True, f"{con.name}: a row with a zero diagonal entry has the non-zero constant {e.const}"
-                    v = min(e.coeffs)                     # deterministic pivot: the first variable by name
-                    c = e.coeffs[v]
-                    sol = (e - Affine({v: c})) * (-1 / c)
-                    subs = {w: f.substitute({v: sol}) for w, f in subs.items()}
-                    subs[v] = sol
-                    changed = True
-                    found = strict_contradiction()         # stop at the first one (same proof)
-                    if found:
-                        return True, found
-        found = strict_contradiction()
-        if found:
-            return True, found
-        if not changed:
-            return False, "no contradiction: the forced zeros reach a fixpoint"
+    contradiction, subs, done = _propagate(constraints, dict(initial or {}), max_rounds, strict_contradiction)
+    if contradiction:
+        return True, contradiction
+    if done:
+        return False, "no contradiction: the forced zeros reach a fixpoint"
     return False, f"no contradiction within {max_rounds} rounds"
 
 
 def forced_zeros(constraints: Sequence[ExactConstraint], max_rounds: int = 50) -> dict[str, Affine] | None:
     """The substitutions that the zero diagonal entries of ``constraints`` force (their fixpoint),
     or None when they already contradict (a non-zero constant forced to 0)."""
-    subs: dict[str, Affine] = {}
+    contradiction, subs, _ = _propagate(constraints, {}, max_rounds, lambda subs: "")
+    return None if contradiction else subs
+
+
+def _entry(M, i: int, j: int, subs: dict) -> Affine:
+    return Affine._lift(M[i][j]).substitute(subs)
+
+
+def _propagate(constraints: Sequence[ExactConstraint], subs: dict, max_rounds: int,
+               check: Callable[[dict], str]) -> tuple[str, dict, bool]:
+    """The fixpoint of "a zero diagonal entry forces its row to 0", from ``subs``.
+
+    ``check(subs)`` runs after every new forced zero and after every round; a non-empty answer
+    stops the propagation as a contradiction.  Returns ``(contradiction or "", subs, fixpoint
+    reached)``."""
     for _ in range(max_rounds):
         changed = False
         for con in constraints:
             M = con.matrix
-            for j in range(len(M)):
-                if not Affine._lift(M[j][j]).substitute(subs).is_zero():
+            n = len(M)
+            for j in range(n):
+                if not _entry(M, j, j, subs).is_zero():
                     continue
-                for i in range(len(M)):
-                    e = Affine._lift(M[i][j]).substitute(subs)
+                for i in range(n):
+                    e = _entry(M, i, j, subs)
                     if i == j or e.is_zero():
                         continue
                     if not e.coeffs:
-                        return None
-                    v = min(e.coeffs)
+                        return (f"{con.name}: a row with a zero diagonal entry has the non-zero constant "
+                                f"{e.const}"), subs, False
+                    v = min(e.coeffs)                     # deterministic pivot: the first variable by name
                     c = e.coeffs[v]
                     sol = (e - Affine({v: c})) * (-1 / c)
                     subs = {w: f.substitute({v: sol}) for w, f in subs.items()}
                     subs[v] = sol
                     changed = True
+                    found = check(subs)                   # stop at the first one (same proof)
+                    if found:
+                        return found, subs, False
+        found = check(subs)
+        if found:
+            return found, subs, False
         if not changed:
-            return subs
-    return subs
+            return "", subs, True
+    return "", subs, False
 
 
 #: The zero form (immutable, shared: products by 0 are frequent in the sparse patterns).
