@@ -231,8 +231,7 @@ def test_memoised_tail_gives_the_full_reduction_and_system():
         g = Gains(10 ** rng.uniform(0, 2), float(rng.choice([0.0, 10 ** rng.uniform(-2, 1)])),
                   10 ** rng.uniform(-1.3, 1.3), float(rng.choice([0.0, 10 ** rng.uniform(-4, 0.7)])))
         data = Prop1Data(g, 0.7, 1.3, 0.6)
-        M._TAIL_SYSTEMS.clear()
-        M._TAIL_ZEROS.clear()
+        M._TAILS.clear()
         fresh_sys = exact_system(g, 0.7, 1.3, 0.6)               # builds the tail
         cached_sys = exact_system(g, 0.7, 1.3, 0.6)              # reuses it
         assert all((a == b).all() for a, b in zip(fresh_sys[0], cached_sys[0]))

@@ -117,26 +117,45 @@ def exact_system(gains: Gains, gamma, beta, L_w, *, head_only: bool = False) -> 
     K.fill(Fraction(0))
     for i in range(m):
         K[i, i] = 1 / Fraction(L_w) ** 2
-    zeros = lambda k: np.full((k, k), Fraction(0), dtype=object)  # noqa: E731
-    psis = descriptor_lmi([A[0]], Fraction(gamma), Fraction(beta), K, P1, P2, P3, P4, zeros=zeros,
-                          head_only=head_only)
+    psis = descriptor_lmi([A[0]], Fraction(gamma), Fraction(beta), K, P1, P2, P3, P4,
+                          zeros=lambda k: np.full((k, k), Fraction(0), dtype=object), head_only=head_only)
     if head_only:
         return psis, P1
-    key = _pattern_key(A[1:])
-    if key not in _TAIL_SYSTEMS:
-        # Psi2..Psi5 of descriptor_lmi depend on A2..A5 and P2..P4 only: built once per distinct
-        # A2..A5 (the Psi1 of this call, for A2 in A1's place, is discarded); entries are immutable
-        if len(_TAIL_SYSTEMS) > 64:
-            _TAIL_SYSTEMS.clear()
-        tail = descriptor_lmi([A[1]] + list(A[1:]), Fraction(gamma), Fraction(beta), K, P1, P2, P3, P4,
-                              zeros=zeros)[1:]
+    return psis + list(_tail(A[1:], K, P1, P2, P3, P4).system), P1
+
+
+@dataclass
+class _Tail:
+    """Psi2..Psi5 for one A2..A5 (read-only), and their forced zeros once asked for."""
+
+    system: list
+    zeros: dict | None = None
+    zeros_done: bool = False
+
+
+_TAILS: dict = {}
+
+
+def _tail(A_tail, K=None, *P) -> _Tail:
+    """Psi2..Psi5 of :func:`descriptor_lmi` depend on A2..A5 and P2..P4 only (not on gamma, beta, K
+    or A1), and A2..A5 are the same for many gain sets: built once per distinct exact A2..A5.
+    Called with ``K`` and the P-variables to build on a miss (the Psi1 of that call, for A2 in
+    A1's place, is discarded)."""
+    key = tuple(tuple(np.asarray(a).ravel()) + tuple(np.asarray(a).shape) for a in A_tail)
+    got = _TAILS.get(key)
+    if got is None:
+        if not P:
+            m = np.asarray(A_tail[0]).shape[0]
+            P = tuple(np.array(variables(f"p{q}", m, symmetric=q == 1), dtype=object) for q in (1, 2, 3, 4))
+            K = np.full((m, m), Fraction(0), dtype=object)
+        tail = descriptor_lmi([A_tail[0]] + list(A_tail), Fraction(1), Fraction(1), K, *P,
+                              zeros=lambda k: np.full((k, k), Fraction(0), dtype=object))[1:]
         for M in tail:
             M.setflags(write=False)
-        _TAIL_SYSTEMS[key] = tail
-    return psis + list(_TAIL_SYSTEMS[key]), P1
-
-
-_TAIL_SYSTEMS: dict = {}
+        if len(_TAILS) > 64:
+            _TAILS.clear()
+        got = _TAILS[key] = _Tail(tail)
+    return got
 
 
 def exact_structural_check(data: Prop1Data, system: tuple | None = None) -> tuple[bool, str]:
@@ -153,30 +172,14 @@ def exact_structural_check(data: Prop1Data, system: tuple | None = None) -> tupl
     psis, P1 = system if system is not None else exact_system(data.gains, data.gamma, data.beta, data.L_w)
     cons = [ExactConstraint(f"Psi{i + 1}", M.tolist()) for i, M in enumerate(psis)]
     cons.append(ExactConstraint("P1", P1.tolist(), strict=True))
-    # Psi2..Psi5 depend on A2..A5 alone (not on gamma, beta, K or A1), and A2..A5 are the same
-    # for many gain sets: their forced zeros are memoised by those exact matrices
+    # Psi2..Psi5 and their forced zeros depend on A2..A5 alone: memoised by those exact matrices
+    # (a zero forced by a subset of the constraints is forced by all of them)
     A, _ = patterns.exact_patterns(data.gains.as_fractions())
-    start = _tail_forced_zeros(_pattern_key(A[1:]), tuple(cons[1:len(psis)]))
-    if start is None:
-        return exact_facial_reduction(cons)
-    return exact_facial_reduction(cons, initial=start)
-
-
-def _pattern_key(mats) -> tuple:
-    return tuple(tuple(v for v in np.asarray(a).ravel()) + tuple(np.asarray(a).shape) for a in mats)
-
-
-_TAIL_ZEROS: dict = {}
-
-
-def _tail_forced_zeros(key: tuple, tail: tuple):
-    """:func:`forced_zeros` of Psi2..Psi5, memoised by the exact A2..A5 they were built from
-    (``key``); None when they contradict on their own (then the full reduction runs)."""
-    if key not in _TAIL_ZEROS:
-        if len(_TAIL_ZEROS) > 64:
-            _TAIL_ZEROS.clear()
-        _TAIL_ZEROS[key] = forced_zeros(list(tail))
-    return _TAIL_ZEROS[key]
+    tail = _tail(A[1:])
+    if not tail.zeros_done:
+        tail.zeros = forced_zeros([ExactConstraint(f"Psi{i + 2}", M.tolist()) for i, M in enumerate(tail.system)])
+        tail.zeros_done = True
+    return exact_facial_reduction(cons, initial=tail.zeros)
 
 
 # ---- exact witness -------------------------------------------------------------
