@@ -6,7 +6,7 @@ on these sizes (both are exact: the choice changes the time, never a result).  `
 ``Fraction`` compare and hash equal for equal values and mix in arithmetic (the result is an
 ``mpq``), so converted data can be handed to code written for ``Fraction``.  One trap: never
 ``Fraction(q)`` of an mpq: it builds a Fraction of mpz parts, which gmpy2 then refuses to mix
-("Object does not appear to be Fraction"); use :func:`to_fraction`.
+("Object does not appear to be Fraction"); build ``Fraction(int(q.numerator), int(q.denominator))``.
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from typing import Any
 
 from gmpy2 import mpq
 
-__all__ = ["fast_rationals", "mpq", "to_fraction"]
+__all__ = ["fast_rationals", "mpq"]
 
 
 def fast_rationals(x: Any) -> Any:
@@ -30,7 +30,3 @@ def fast_rationals(x: Any) -> Any:
         return {k: fast_rationals(v) for k, v in x.items()}
     return x
 
-
-def to_fraction(x: Any) -> Fraction:
-    """An exact rational (int, Fraction or mpq) as a plain Fraction of Python ints."""
-    return Fraction(int(x.numerator), int(x.denominator))
