@@ -118,7 +118,7 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, o
     # what else this process certified before (CI gates, sweeps in any order).
     r1 = r1_start(k3)
     found: dict = {}
-    grad_r: dict = {}       # r -> d lam/d r at the last infeasible level solved (affine forms only)
+    last_below: dict = {}   # r -> solution at the last infeasible level solved (for d lam/d r)
 
     keep = [i for i in range(3) if i not in form.p_zero]
     iw = keep.index(sdp.which)          # the level bounds (P^-1) at this index
@@ -147,9 +147,7 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, o
         if lm >= ACCEPT_MARGIN:
             found[(t, r)] = vals
         if lm < LAM_TARGET:
-            g = sdp.dlam_dtheta(vals, 3)                  # d lam / d alpha1 just below the root
-            if g is not None:
-                grad_r[r] = g * k3
+            last_below[r] = vals                          # the pattern search reads d lam/d alpha1 here
         return lm, min(t, achieved(vals)), vals.get("dlam_dt")
 
     def tangent(sample):
@@ -239,7 +237,7 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, o
     for _ in range(ALPHA_MOVES + ALPHA_SHRINKS):
         t_try = t_best * (1 - 4 * LEVEL_RTOL)
         better = None
-        g = grad_r.get(r1)
+        g = sdp.dlam_dtheta(last_below[r1], 3) if r1 in last_below else None   # affine forms only
         if moved:
             dirs: tuple = (step,)
         elif g is not None and g != 0.0:
