@@ -125,8 +125,8 @@ def certify(
                                            "answer is rejected."),
     form: list[str] | None = typer.Option(None, "--form", metavar="FORM",
                                           help="ellipsoid: only these Lyapunov structures (3-state, energy, "
-                                               "2-state, gsta, gsta-curve; repeatable). gsta-curve (k2 > 0 = k4, "
-                                               "20-70 s) runs only when named."),
+                                               "2-state, gsta, region, gsta-curve; repeatable). gsta-curve "
+                                               "(k2 > 0 = k4, 20-70 s) runs only when named."),
     no_sim: bool = typer.Option(False, "--no-sim", help="Skip the adversarial cross-check."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
     save: Path | None = typer.Option(None, "--save", metavar="FILE",

@@ -78,9 +78,12 @@ def _details(name: str, r) -> list[str]:
         for para in textwrap.wrap("rejected: " + str(run.get("why_rejected", "")), 92):
             out.append(f"    {para}")
     entry = e.get("entry") if name == "ellipsoid" else None
-    if entry:
+    if entry and "V0" in entry:
         out.append(f"    from x0: V0 = {entry['V0']:.4g}, V <= {entry['level']:g} after "
                    f"T_entry = {_fmt(entry['T_entry'])} s")
+    elif entry:                                   # gsta / region forms: no entry time is claimed
+        for para in textwrap.wrap("from x0: " + str(entry.get("note", "")), 92):
+            out.append(f"    {para}")
     return out
 
 

@@ -82,6 +82,17 @@ def test_flag_for_a_method_not_run_names_the_flag(run_cli):
 
 
 def test_curve_variant_is_opt_in_and_said_so(run_cli):
-    # k2 > 0 = k4, low k1: the plain gsta form fails; the reason names the opt-in flag (no 30-90 s wait)
-    code, out, _ = run_cli("certify", "--k", 2.29429, 1.16959, 6.86289, 0, "--L", 1.08652, "-m", "ellipsoid", "--no-sim")
+    # k2 > 0 = k4, low k1: the plain gsta form fails (the region form, not asked for here, certifies
+    # it); the reason names the opt-in flag (no 30-90 s wait)
+    code, out, _ = run_cli("certify", "--k", 2.29429, 1.16959, 6.86289, 0, "--L", 1.08652, "-m", "ellipsoid",
+                           "--form", "gsta", "--no-sim")
     assert code == 1 and "unknown" in out and "--form gsta-curve" in out
+
+
+def test_x0_with_a_form_that_claims_no_entry_time_prints_why(run_cli):
+    # the gsta and region forms claim no entry time; --x0 used to crash the renderer (KeyError 'V0')
+    for form in ("gsta", "region"):
+        code, out, err = run_cli("certify", "--k", 30, 1, 0.5, 0, "-m", "ellipsoid", "--no-sim", "--form", form,
+                                 "--x0", 1, 0, 0, 3, 0, 0)
+        assert code == 0 and "internal error" not in err, err
+        assert "entry time is only bounded" in out

@@ -8,7 +8,8 @@ from scipy.integrate import solve_ivp
 from gainsynth.closed_loop import rhs
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.families.ellipsoid_energy_cascade import energy_cascade
-from gainsynth.families.ellipsoid_exact import bounds_from_P, recheck_data
+from gainsynth.families.ellipsoid_exact import bounds_from_P
+from gainsynth.families.ellipsoid_verify import recheck_data
 from gainsynth.gains import DisturbanceBound, Gains
 from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
 
@@ -111,7 +112,10 @@ def _relay_peak(k, L, legs=12):
 @pytest.fixture(scope="module", params=CASES)
 def cert(request):
     k, L = request.param
-    r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None))
+    # the global / gsta forms themselves: by default the loose ones are refined by region links
+    # (theory.md §II.9), whose ||S|| bound may be another kind
+    forms = None if k[0] == 30.0 else (["gsta"] if k[3] == 0 else ["3-state", "energy"])
+    r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None), {"forms": forms})
     assert r.certified
     return k, L, r
 

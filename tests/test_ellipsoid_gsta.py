@@ -18,7 +18,8 @@ CASES = [((30, 1, 0.5, 0), PAPER_L), ((10, 2, 5, 0), 1.0)]
 @pytest.fixture(scope="module", params=CASES, ids=["paper-k4=0", "10-2-5-0"])
 def res(request):
     k, L = request.param
-    r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None))
+    # the gsta form itself (by default a loose gsta certificate is refined by the region form, §II.9)
+    r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None), {"forms": ["gsta"]})
     return k, L, r
 
 
@@ -152,6 +153,6 @@ def test_gsta_outer_premises_are_enforced():
 @pytest.mark.slow
 def test_cross_check_cannot_beat_the_gsta_bounds():
     from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
-    r = EllipsoidFamily().certify(Gains(10, 2, 5, 0), DisturbanceBound(L=1.0, L_dot=None))
+    r = EllipsoidFamily().certify(Gains(10, 2, 5, 0), DisturbanceBound(L=1.0, L_dot=None), {"forms": ["gsta"]})
     cc = cross_check(Gains(10, 2, 5, 0), CertifiedBounds(**r.certificate.bounds_for_crosscheck()), quick=True)
     assert not cc.violations

@@ -28,7 +28,9 @@ def test_d2_candidates_follow_kappa2_and_stay_on_the_lattice():
 
 def test_alpha_outer_search_finds_a_far_optimum():
     # alpha1/kappa3 ~ 0.01 is needed here; the former fixed fallbacks (0.5, 0.15, 0.05, 1.5) all failed
-    r = EllipsoidFamily().certify(Gains(1.033, 3.211, 2.394, 0.001026), DisturbanceBound(L=1.936, L_dot=None))
+    # (the global forms: by default region links then refine this loose energy certificate)
+    r = EllipsoidFamily().certify(Gains(1.033, 3.211, 2.394, 0.001026), DisturbanceBound(L=1.936, L_dot=None),
+                                  {"forms": ["3-state", "energy"]})
     assert r.certified, r.reason
     assert r.certificate.alpha1 / (2.394 / 1.033) < 0.05      # alpha1 k1 / k3 is the normalised ratio
 

@@ -124,7 +124,7 @@ def test_zero_pivot_with_nonzero_column_fails_and_zero_block_passes():
 
 # ------------------------------------------------------------------ GMP rationals in the re-check
 def test_gmp_rationals_rebuild_the_same_blocks_and_verdicts():
-    """verify_exact_data converts the certificate's Fractions to gmpy2 mpq: the blocks it rebuilds
+    """verify_core_data converts the certificate's Fractions to gmpy2 mpq: the blocks it rebuilds
     are entry for entry the Fraction ones, and so are the verdicts (also for a broken certificate)."""
     from gainsynth._rational import fast_rationals, mpq
     from gainsynth.families import ellipsoid_exact as X
@@ -140,9 +140,9 @@ def test_gmp_rationals_rebuild_the_same_blocks_and_verdicts():
         assert isinstance(bm["weighted"][0][0, 0], type(mpq(1)))
         for name in bq:
             assert (bq[name][0] == bm[name][0]).all(), name
-        assert X.verify_exact_data(ex)["passed"]
+        assert X.verify_core_data(ex)["passed"]
         broken = dict(ex, alpha1=ex["alpha1"] * 40)            # far too fast a decay claimed
-        assert not X.verify_exact_data(broken)["passed"]
+        assert not X.verify_core_data(broken)["passed"]
 
 
 def test_exact_checks_refuse_rounded_numbers():

@@ -39,8 +39,8 @@ from gainsynth.families.ellipsoid_conic import Form
 from gainsynth.families.ellipsoid_certificate import EllipsoidCertificate, certificate_from_exact
 from gainsynth.families.ellipsoid_core import to_array
 from gainsynth.families.ellipsoid_exact import (EXACT_MARGIN, FLOAT_REL_MARGIN, S0, Normalisation,
-                                               d2_candidates, exact_data, recheck_data, to_jsonable,
-                                               verify_exact_data)
+                                               d2_candidates, exact_data, to_jsonable)
+from gainsynth.families.ellipsoid_verify import recheck_data, verify_exact_data
 from gainsynth.families.ellipsoid_search import _CACHE, forms_for, sdp_for, search
 from gainsynth.gains import DisturbanceBound, Gains, initial_state
 
@@ -49,7 +49,7 @@ __all__ = ["EllipsoidFamily", "EllipsoidOptions", "EllipsoidCertificate", "FORM_
 
 #: Structures the search may try (``forms_for`` orders them for the gains; "gsta" is tried first
 #: when k2 > 0 = k4, theory.md §II.8).
-FORM_NAMES = ("3-state", "energy", "2-state", "gsta", "gsta-curve")
+FORM_NAMES = ("3-state", "energy", "2-state", "gsta", "gsta-curve", "region")
 #: Forms tried only when named in the ``forms`` option: the gsta curve variant (theory.md §II.8b)
 #: costs 20-70 s where it is needed (CVXPY rebuilds its problem per solve), which a default certify
 #: or a sweep should not pay for every k2 > 0 = k4 gain set the plain gsta form misses.
@@ -116,6 +116,13 @@ def _unrepresentable(gains: Gains, L: float) -> str:
     return ""
 
 
+def _region_evidence(ex: dict) -> dict:
+    """The region chain in the evidence: outer argument and each link's region ||S|| <= sbar^2."""
+    sh = float(ex["L"]) / float(ex["k"][0])
+    return {"outer": ex["outer"]["kind"], "sbar_normalised": [str(lk["sbar"]) for lk in ex["links"]],
+            "region_S": [(float(lk["sbar"]) * sh) ** 2 for lk in ex["links"]]}
+
+
 class EllipsoidFamily:
     """Attractive invariant ellipsoid for the bounded disturbance ||xi|| <= L."""
 
@@ -154,8 +161,16 @@ class EllipsoidFamily:
         best = None
         tried: list[str] = []
         curve = forms is not None and "gsta-curve" in forms
-        if nz.kappa[1] > 0 and nz.kappa[3] == 0 and (forms is None or "gsta" in forms or curve):
-            best = self._try_gsta(nz, statuses, tally, tried, curve)
+        region = forms is None or "region" in forms
+        if nz.kappa[1] > 0 and nz.kappa[3] == 0:
+            # gsta (fast, tight where kappa(sbar)/2k3 is mild), then region links from its set or, when
+            # it failed, from the energy argument; the slow curve variant only when asked for
+            if forms is None or "gsta" in forms:
+                best = self._try_gsta(nz, statuses, tally, tried)
+            if region and (best is None or best[0].Z_norm > LOOSE_Z * float(nz.L)):
+                best = self._try_region(nz, best, statuses, tally, tried, bisect_steps) or best
+            if best is None and curve:
+                best = self._try_gsta_curve(nz, statuses, tally, tried)
         # pass 1: every (s^2 scale, form) from the alpha1 start only; pass 2: with the outer alpha1 grid
         # (a far alpha1 certifies, but looser than the start at a better-scaled d2: try that first)
         plan = [(d2, form, outer) for outer in (False, True) for d2 in d2_candidates(float(nz.kappa[1]))
@@ -166,15 +181,17 @@ class EllipsoidFamily:
             if got is not None:
                 best = got + (form,)
                 break                                  # the plan is ordered best first
-        if best is not None and best[0].form != "gsta" and best[0].Z_norm > LOOSE_Z * float(nz.L):
+        if best is not None and best[0].form not in ("gsta", "region") and best[0].Z_norm > LOOSE_Z * float(nz.L):
             best = self._tighter(nz, best, plan, statuses, tally, bisect_steps)
+            if region:
+                best = self._try_region(nz, best, statuses, tally, tried, bisect_steps) or best
         if best is None:
             why = ("no solved point passed the margin and the exact re-check "
                    f"(forms tried: {', '.join(tried) or 'none'})")
             if nz.kappa[1] > 0 and nz.kappa[3] == 0:
-                why += ("; for k2 > 0 with k4 = 0 only the gsta form can work (the 3-state form has no "
-                        "certificate to first order in alpha2, theory.md §II.2b) and its inner LMI over "
-                        "the region the outer argument needs was not feasible (theory.md §II.8)")
+                why += ("; for k2 > 0 with k4 = 0 the global 3-state form has no certificate (theory.md "
+                        "§II.2b), and neither the gsta form's inner LMI (§II.8) nor a region link (§II.9) "
+                        "was feasible on the region the energy outer argument needs")
                 if not (forms is not None and "gsta-curve" in forms):
                     why += ("; its slower curve variant (theory.md §II.8b, 20-70 s) is tried when asked "
                             "for: --form gsta-curve")
@@ -232,9 +249,34 @@ class EllipsoidFamily:
         return got
 
     @staticmethod
-    def _try_gsta(nz, statuses, tally, tried, curve=False):
-        """The generalized-STA form for k2 > 0, k4 = 0 (theory.md §II.8), then (``curve``, opt-in)
-        its curve variant (§II.8b): (cert, report, form) or None."""
+    def _try_region(nz, best, statuses, tally, tried, bisect_steps):
+        """The region form (theory.md §II.9): 3-state links on ||S|| <= sbar^2 chained from an outer
+        argument, the k4 = 0 energy argument (``best`` None) or the certificate ``best`` (any form but
+        region); kept only when tighter in ||Z|| than ``best``.  (cert, report, form) or None."""
+        from gainsynth.families import ellipsoid_region as R
+        if best is None:
+            from gainsynth.families.ellipsoid_gsta import best_outer
+            outer = {"kind": "energy", **best_outer(nz.kappa[1], nz.kappa[2])}
+            z_beat = float("inf")
+        else:
+            if best[0].form not in ("3-state", "energy", "2-state", "gsta"):
+                return None
+            outer = {"kind": "certificate", "ex": best[0].exact}
+            z_beat = best[0].Z_norm
+        tried.append("region")
+        ex = R.region_links(nz, outer, search, statuses, tally, bisect_steps, z_beat)
+        if ex is None:
+            return None
+        rep = R.verify_region_data(ex)
+        tally["exact_checks"] += 1
+        if not rep["passed"]:          # region_links re-checked it already: cannot happen, never trusted
+            statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
+            return None
+        return certificate_from_exact(nz, ex), rep, R.REGION_FORM
+
+    @staticmethod
+    def _try_gsta(nz, statuses, tally, tried):
+        """The generalized-STA form for k2 > 0, k4 = 0 (theory.md §II.8): (cert, report, form) or None."""
         from gainsynth.families import ellipsoid_gsta as G
         t0 = time.perf_counter()
         reg, cands = G.search_gsta(nz.kappa, statuses)
@@ -248,10 +290,12 @@ class EllipsoidFamily:
             if rep["passed"]:
                 return certificate_from_exact(nz, ex), rep, GSTA_FORM
             statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
-        if not curve:
-            return None
-        # the energy outer argument's region is too large for the vertex LMI: the curve variant
-        # (theory.md §II.8b) proves the region with a second V and checks both along all of s
+        return None
+
+    @staticmethod
+    def _try_gsta_curve(nz, statuses, tally, tried):
+        """The gsta curve variant (theory.md §II.8b, opt-in): the energy outer argument's region is too
+        large for the vertex LMI; a second V proves the region and both are checked along all of s."""
         from gainsynth.families import ellipsoid_gsta2 as G2
         t0 = time.perf_counter()
         got = G2.search_curve(nz.kappa)
@@ -285,7 +329,7 @@ class EllipsoidFamily:
         return MethodResult(self.name, Verdict.UNKNOWN, f"Not certified: {why}.", ev)
 
     def _result(self, gains, dist, cert, rep, statuses, t_start, tally, x0, form):
-        ex = cert.exact
+        ex = cert.exact["links"][-1] if cert.form == "region" else cert.exact
         lem = cert.lemma1()
         ev = {
             "form": cert.form,
@@ -303,6 +347,7 @@ class EllipsoidFamily:
             "exact": {"P": V.fractions_to_json(to_array(ex["P"])),
                       "alpha1": str(ex["alpha1"]), "alpha2": str(ex["alpha2"]),
                       "tau": [str(t) for t in ex["tau"]], "L": str(ex["L"]), "form": cert.form},
+            "region": _region_evidence(cert.exact) if cert.form == "region" else None,
             "objective": "level of (P^-1)_33 (Z bound); the cascade S bound is increasing in it",
             "solver_statuses": statuses, "n_solves": tally["n"], "exact_checks": tally["exact_checks"],
             "solver_seconds": tally["sec"],
@@ -313,9 +358,9 @@ class EllipsoidFamily:
             ev["gsta"] = {"P_normalised": V.fractions_to_json(to_array(ex["P"])), "alpha": str(ex["alpha"]),
                           "sbar": str(ex["sbar"]), "outer": {n: str(v) for n, v in ex["outer"].items()},
                           "region_S": float(ex["sbar"]) ** 2 * (float(ex["L"]) / float(ex["k"][0])) ** 2}
-        if x0 is not None and cert.form == "gsta":
-            ev["entry"] = {"note": "gsta form: the entry time is only bounded once the trajectory is in the "
-                                   "LMI region (after the outer phase, theory.md II.8); not reported"}
+        if x0 is not None and cert.form in ("gsta", "region"):
+            ev["entry"] = {"note": f"{cert.form} form: the entry time is only bounded once the trajectory is in "
+                                   "the LMI region (after the outer phase, theory.md II.8, II.9); not reported"}
         elif x0 is not None:
             S0v, Z0v = np.asarray(x0[:3]), np.asarray(x0[3:])
             ev["entry"] = {"V0": cert.V(S0v, Z0v), "level": 1.01,
@@ -323,6 +368,10 @@ class EllipsoidFamily:
                            "note": "time after which V <= 1.01; inside, ||Z|| <= sqrt(1.01)*Z_norm"}
         rate = ("V' <= -alpha1 ||S||^(-1/2) (V - 1) (alpha2 = 0: finite entry time, no exponential "
                 "Lemma 1 estimate)" if cert.alpha2 == 0 else "V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1)")
+        if cert.form == "region":
+            rate = ("V' <= -alpha1 ||S||^(-1/2) (V - 1) on the region ||S|| <= "
+                    f"{ev['region']['region_S'][-1]:.4g}, which every trajectory enters and keeps "
+                    f"({ev['region']['outer']} outer argument, {len(ev['region']['region_S'])} link(s))")
         if cert.form == "gsta":
             rate = ("V = [phi(S); Z]'P[phi(S); Z], phi(S) = (||S||^(-1/2) + k2/k1) S; every trajectory enters "
                     "the region where V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1) (energy argument) and keeps it")

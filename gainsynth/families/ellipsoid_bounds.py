@@ -26,6 +26,9 @@ def bounds_from_P(ex: dict, k, Lq: Fraction) -> dict:
     if ex.get("form") == "gsta":
         from gainsynth.families.ellipsoid_gsta import gsta_bounds
         return _with_energy(gsta_bounds(ex, k, Lq), k, Lq)
+    if ex.get("form") == "region":
+        # every link's set is invariant and attracting; the chain ends with its tightest link
+        return bounds_from_P(ex["links"][-1], k, Lq)
     P = ex["P"]
     if P[1][1] == 0 and P[0][1] == 0 and P[1][2] == 0:
         a, b, d = P[0][0], P[0][2], P[2][2]

@@ -92,6 +92,11 @@ class EllipsoidCertificate:
         """Lemma 1 data.  With alpha2 > 0: V' + gamma V <= beta outside {V <= 1}, gamma = beta =
         alpha2.  With alpha2 = 0 (energy / 2-state forms) gamma = beta = 0: the exponential
         estimate (57)/(59) is not available; the r^(-1/2) weight gives a finite entry time."""
+        if self.form == "region":
+            return {"gamma": 0.0, "beta": 0.0, "available": False,
+                    "note": ("region form: V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1) holds on ||S|| <= sbar^2, "
+                             "which every trajectory enters and keeps after a first phase (the outer argument, "
+                             "theory.md II.9); no envelope or entry time from t = 0 is claimed.")}
         if self.form == "gsta":
             return {"gamma": 0.0, "beta": 0.0, "available": False,
                     "note": ("gsta form: V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1) holds on the LMI region "
@@ -135,9 +140,10 @@ def certificate_from_exact(nz: Normalisation, ex: dict) -> EllipsoidCertificate:
                                     S_bound_kind=b["kind"], S_direct=b["S_direct"], S_cascade=b["S_cascade"],
                                     gains=tuple(float(x) for x in nz.k), exact=ex, form="gsta",
                                     P2=D @ f(ex["P"]) @ D)
-    return EllipsoidCertificate(P=f(ex["P"]), alpha1=float(ex["alpha1"]), alpha2=float(ex["alpha2"]),
+    lx = ex["links"][-1] if ex.get("form") == "region" else ex     # region: V is its last link's
+    return EllipsoidCertificate(P=f(lx["P"]), alpha1=float(lx["alpha1"]), alpha2=float(lx["alpha2"]),
                                 S_norm=b["S"], Z_norm=b["Z"], L=float(nz.L), S_bound_kind=b["kind"],
                                 S_direct=b["S_direct"], S_cascade=b["S_cascade"],
-                                tau=tuple(float(t) for t in ex["tau"]), N1=f(ex["N1"]), N2=f(ex["N2"]),
+                                tau=tuple(float(t) for t in lx["tau"]), N1=f(lx["N1"]), N2=f(lx["N2"]),
                                 gains=tuple(float(x) for x in nz.k), exact=ex,
                                 form=ex.get("form", "3-state"))

@@ -19,7 +19,7 @@ the conic data is the builder's algebra, not a second hand-written copy.  Per so
 ``A(theta) = A0 + sum theta_m A_m`` is formed (numpy) and handed to Clarabel.
 
 This module never certifies anything: its output is a float candidate that
-``ellipsoid.verify_exact_data`` re-checks (float eigenvalues + exact LDL^T).
+``ellipsoid_verify.verify_exact_data`` re-checks (float eigenvalues + exact LDL^T).
 """
 from __future__ import annotations
 

@@ -1,11 +1,11 @@
 """Exact half of the ``ellipsoid`` family: units, projection, re-check, bounds, JSON.
 
 Nothing here imports a solver.  Given rational certificate data (``ex``: gains, L, alpha's,
-P, tau, N1, N2, scalings) :func:`verify_exact_data` rebuilds every block of
+P, tau, N1, N2, scalings) :func:`verify_core_data` rebuilds every block of
 ``docs/theory.md (Part II)`` §2 with ``+ - * /`` only and checks it in float (eigenvalues,
 relative margin) and exactly (LDL^T over Q), proves the multiplier identity and the declared
-zero rows; :func:`bounds_from_P` re-derives the bounds from P; :func:`recheck_data` does both
-for stored certificate files (``gainsynth verify``).
+zero rows; :func:`bounds_from_P` re-derives the bounds from P (``ellipsoid_verify`` does both for
+every form and for stored certificate files, ``gainsynth verify``).
 
 The search side (``ellipsoid_search``) produces float candidates; :func:`exact_data` rounds
 one to rationals, projects it onto its form's identities (:func:`project_structure`) and maps
@@ -24,12 +24,12 @@ from gainsynth._rational import fast_rationals
 from gainsynth.families.ellipsoid_conic import Form
 from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
                                               multiplier_basis, multiplier_residual, to_array)
-from gainsynth.gains import DisturbanceBound, Gains
+from gainsynth.gains import Gains
 from gainsynth.families.ellipsoid_bounds import bounds_from_P, section_cascade
 
 __all__ = ["L_INFLATE", "S0", "FLOAT_REL_MARGIN", "EXACT_MARGIN", "MAX_DEN", "Normalisation",
-           "project_structure", "physical_from_normalised", "build_check_blocks", "verify_exact_data",
-           "bounds_from_P", "section_cascade", "exact_data", "d2_candidates", "recheck_data",
+           "project_structure", "physical_from_normalised", "build_check_blocks", "verify_core_data",
+           "bounds_from_P", "section_cascade", "exact_data", "d2_candidates",
            "to_jsonable", "from_jsonable"]
 
 #: L is inflated by this factor before use (covers the rounding of a float L such as 0.35*sqrt(3)).
@@ -56,6 +56,7 @@ class Normalisation:
     sh: Fraction        # sigma^(1/2) = L/k1: unit of s = ||S||^(1/2)
     kappa: tuple        # normalised gains (1, kappa2, kappa3, kappa4)
     d2: Fraction        # extra scale of the s^2 coordinate inside the SDP
+    s_unit: Fraction = S0   # scale of the s coordinate inside the SDP (the region form raises it)
 
     @classmethod
     def of(cls, gains: Gains, L: float) -> Normalisation:
@@ -66,7 +67,7 @@ class Normalisation:
 
     def dz(self) -> tuple:
         """Solver scaling of zeta_r = (s, s^2, a) in normalised units."""
-        return (S0, S0 * S0 * self.d2, Fraction(1))
+        return (self.s_unit, self.s_unit * self.s_unit * self.d2, Fraction(1))
 
     def x_scale(self) -> tuple:
         """Physical x = (1, s, s^2, a, b, s b) -> solver-scaled normalised units."""
@@ -108,7 +109,7 @@ def project_structure(nz, form, Pt, c, tau, a1q, a2q):
     coefficients c are corrected by the exact least-norm solution of the linear equations
     "every entry of a declared zero row vanishes" (entries are affine in c; solved in
     Fraction arithmetic).  Returns (Pt, c, tau) or (None, None, None) when inconsistent.
-    The result is re-checked from scratch by verify_exact_data."""
+    The result is re-checked from scratch by verify_core_data."""
     dz = nz.dz()
     kap = nz.kappa
     Pt = [row[:] for row in Pt]
@@ -235,15 +236,16 @@ def _reduce(blocks: dict, zero: dict) -> tuple:
     return out, zeros
 
 
-def verify_exact_data(ex: dict) -> dict:
-    """Float + exact re-check of exact (Fraction) certificate data.  Returns a report dict.
+def verify_core_data(ex: dict) -> dict:
+    """Float + exact re-check of exact (Fraction) certificate data of the global forms (3-state,
+    energy, 2-state; ``ellipsoid_verify.verify_exact_data`` dispatches every form).  Returns a
+    report dict.
 
     ``ex["zero_rows"]`` (block -> row indices, optional) lists rows the certificate's form makes
     identically zero: they are proved to be exactly zero, and the margin checks run on the rest.
     """
-    if ex.get("form") == "gsta":
-        from gainsynth.families.ellipsoid_gsta import verify_gsta_data
-        return verify_gsta_data(ex)
+    if ex.get("form", "3-state") not in ("3-state", "energy", "2-state"):
+        return {"passed": False, "failures": [f"not a global-form certificate ({ex.get('form')!r})"]}
     ex = fast_rationals(ex)               # exact either way; GMP rationals are several times faster
     k = ex["k"]
     zero = {n: tuple(v) for n, v in (ex.get("zero_rows") or {}).items()}
@@ -311,7 +313,7 @@ def exact_data(nz: Normalisation, form: Form, vals: dict, a1: float, a2: float) 
     Returns
     -------
     dict or None
-        Exact data for :func:`verify_exact_data`, or None when the projection is inconsistent.
+        Exact data for :func:`verify_core_data`, or None when the projection is inconsistent.
     """
     Ptq = V.to_fraction((vals["Pt"] + vals["Pt"].T) / 2, MAX_DEN)
     Pt = [[Ptq[i, j] for j in range(3)] for i in range(3)]
@@ -332,41 +334,6 @@ def exact_data(nz: Normalisation, form: Form, vals: dict, a1: float, a2: float) 
             "form": form.name, "zero_rows": {n: list(r) for n, r in form.zero},
             "P_zero_rows": list(form.p_zero), "d2_used": nz.d2,
             "normalised": {"Pt": Pt, "c": c, "tau": tau, "alpha1": a1q, "alpha2": a2q}}
-
-def recheck_data(data: dict, gains: Gains, disturbance: DisturbanceBound) -> tuple[bool, str]:
-    """Re-derive a stored certificate's verdict (exact data and claimed bounds) without a solver.
-
-    Returns
-    -------
-    (bool, str)
-        Whether every block re-checked and the claimed bounds follow from P, and what was checked.
-    """
-    try:
-        ex = from_jsonable(data["exact"])
-        claim = data["claimed"]
-        S_claim, Z_claim = float(claim["S_norm"]), float(claim["Z_norm"])
-        k = tuple(Fraction(v) for v in ex["k"])
-        Lq = Fraction(ex["L"])
-    except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
-        return False, f"malformed ellipsoid data ({exc})"
-    if k != tuple(gains.as_fractions()):
-        return False, "the certificate's gains differ from the file's gains"
-    if Lq < Fraction(disturbance.L):
-        return False, f"the certificate covers ||xi|| <= {float(Lq):.6g} < the file's L = {disturbance.L:.6g}"
-    try:
-        rep = verify_exact_data(ex)
-    except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError) as exc:
-        return False, f"malformed ellipsoid data ({exc})"
-    if not rep["passed"]:
-        return False, "; ".join(rep["failures"][:3]) or "exact re-check failed"
-    b = bounds_from_P(ex, k, Lq)
-    tol = 1e-9
-    if Z_claim < b["Z"] * (1 - tol) or S_claim < b["S"] * (1 - tol):
-        return False, (f"claimed bounds ||S|| <= {S_claim:.6g}, ||Z|| <= {Z_claim:.6g} do not follow "
-                       f"from P (re-derived {b['S']:.6g}, {b['Z']:.6g})")
-    return True, (f"every LMI block re-checked exactly (LDL^T) and in float; bounds re-derived from P: "
-                  f"||S|| <= {b['S']:.6g} ({b['kind']}), ||Z|| <= {b['Z']:.6g}")
-
 
 def to_jsonable(x):
     """Fractions -> 'p/q' strings (ints stay JSON numbers: they are indices)."""

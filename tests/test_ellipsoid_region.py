@@ -1,0 +1,184 @@
+"""The region form (theory.md §II.9): 3-state links certified on ||S|| <= sbar^2 only, chained from
+an outer argument.  The claim V' <= -alpha1 ||S||^(-1/2) (V - 1) on the region is checked by central
+differences of V along (44) with the worst admissible xi (independent of the LMI); the exact
+re-check and the chain are attacked by tampering."""
+import copy
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from gainsynth.closed_loop import rhs
+from gainsynth.families.base import Verdict
+from gainsynth.families.ellipsoid import EllipsoidFamily
+from gainsynth.families.ellipsoid_region import verify_region_data
+from gainsynth.gains import DisturbanceBound, Gains
+
+#: (gains, L, outer kind): k2 > 0 = k4 where the gsta form fails (energy outer argument), where it is
+#: loose (its set is the outer argument), and a tiny-kappa4 energy certificate refined by two links.
+CASES = [((2.294285515640151, 1.1695891652657415, 6.8628907355146245, 0.0), 1.0865210286376323, "energy"),
+         ((10, 2, 5, 0), 1.0, "certificate"),
+         ((1.2411, 3.754, 0.2084, 0.000125), 1.407, "certificate")]
+
+
+@pytest.fixture(scope="module", params=CASES, ids=["k4=0-energy-outer", "k4=0-gsta-outer", "tiny-kappa4"])
+def res(request):
+    k, L, outer = request.param
+    r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None))
+    return k, L, outer, r
+
+
+def test_certified_by_the_region_form_and_tighter_than_what_it_refines(res):
+    k, L, outer, r = res
+    assert r.certified, r.reason
+    assert r.evidence["form"] == "region" and r.evidence["verification"]["exact"]
+    assert r.evidence["region"]["outer"] == outer
+    c = r.certificate
+    assert L <= c.Z_norm and c.S_norm > 0
+    # the certificate the chain started from (other forms only) is looser
+    others = ["gsta"] if k[3] == 0 else ["3-state", "energy"]
+    r0 = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None), {"forms": others})
+    if r0.certified:
+        assert c.Z_norm < r0.certificate.Z_norm * 0.995
+    else:
+        assert outer == "energy"
+
+
+def test_chain_and_lemma1_semantics(res):
+    k, L, outer, r = res
+    ex = r.certificate.exact
+    rep = verify_region_data(ex)
+    assert rep["passed"] and rep["links"] == len(ex["links"]) >= 1
+    assert not r.certificate.lemma1()["available"]           # no envelope outside the region
+    # each region contains the previous set's ||S|| bound (physical, exact)
+    sh = Fraction(ex["L"]) / Fraction(ex["k"][0])
+    regions = [(Fraction(lk["sbar"]) * sh) ** 2 for lk in ex["links"]]
+    assert r.evidence["region"]["region_S"] == pytest.approx([float(x) for x in regions])
+
+
+def _V(P, S, Z):
+    r = np.linalg.norm(S)
+    z1 = S / math.sqrt(r) if r > 0 else np.zeros(3)
+    zeta = [z1, S, Z]
+    return sum(P[i, j] * zeta[i] @ zeta[j] for i in range(3) for j in range(3))
+
+
+def _vdot_worst(P, g, L, S, Z, h=1e-7):
+    """V' by central differences along (44), xi = L grad_S V/|grad_S V| (V' is affine in xi)."""
+    gS = np.array([(_V(P, S + h * e, Z) - _V(P, S - h * e, Z)) / (2 * h) for e in np.eye(3)])
+    xi = L * gS / np.linalg.norm(gS)
+    dS, dZ = rhs(S, Z, xi, g)
+    eps = 1e-7 * max(1e-3, np.linalg.norm(S) ** 0.5)
+    return (_V(P, S + eps * dS, Z + eps * dZ) - _V(P, S - eps * dS, Z - eps * dZ)) / (2 * eps)
+
+
+def _on_level(P, S, Z, level):
+    lo, hi = 0.0, 1.0
+    while _V(P, hi * S, hi * Z) < level:
+        hi *= 2
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if _V(P, mid * S, mid * Z) < level else (lo, mid)
+    return hi * S, hi * Z
+
+
+def test_vdot_claim_on_the_region_by_finite_differences(res):
+    k, L, outer, r = res
+    c = r.certificate
+    g = Gains(*k)
+    region = r.evidence["region"]["region_S"][-1]
+    rng = np.random.default_rng(11)
+    worst, n = -math.inf, 0
+    for _ in range(400):
+        S0 = rng.normal(size=3) * math.sqrt(c.S_direct) * rng.uniform(0.01, 2.0)
+        Z0 = rng.normal(size=3) * c.Z_norm
+        for level in (1.0, 1.2, 2.0):
+            S, Z = _on_level(c.P, S0, Z0, level)
+            rr = np.linalg.norm(S)
+            if rr == 0 or rr > region:
+                continue
+            bound = -(c.alpha1 * rr ** -0.5 + c.alpha2) * (level - 1)
+            vd = _vdot_worst(c.P, g, L, S, Z)
+            worst = max(worst, (vd - bound) / (1 + abs(vd) + abs(bound)))
+            n += 1
+    assert n > 300 and worst <= 1e-6
+
+
+def test_round_trip_and_tampering(res):
+    k, L, outer, r = res
+    fam, g, d = EllipsoidFamily(), Gains(*k), DisturbanceBound(L=L, L_dot=None)
+    data = fam.certificate_data(r, g, d)
+    assert fam.verify_data(data, g, d).verdict is Verdict.CERTIFIED
+
+    def bad(edit):
+        b = copy.deepcopy(data)
+        edit(b["exact"])
+        return fam.verify_data(b, g, d).verdict
+
+    def shrink_region(ex):        # the region no longer holds the previous set's bound (nor V <= 1)
+        ex["links"][0]["sbar"] = {"q": str(Fraction(ex["links"][0]["sbar"]["q"]) / 4)}
+
+    def scale_P(ex):
+        lk = ex["links"][-1]
+        lk["P"][0][2] = lk["P"][2][0] = {"q": str(Fraction(lk["P"][0][2]["q"]) * 3)}
+
+    def no_links(ex):
+        ex["links"] = []
+
+    def swap_outer(ex):           # an energy outer argument needs k4 = 0; a certificate outer, its gains
+        if ex["outer"]["kind"] == "energy":
+            ex["outer"]["mu"] = {"q": "1000"}
+        else:
+            ex["outer"]["ex"]["k"][0] = {"q": str(Fraction(ex["outer"]["ex"]["k"][0]["q"]) * 2)}
+
+    def drop_multiplier(ex):
+        lk = ex["links"][-1]
+        lk["tau"][0] = {"q": "-1"}
+    for edit in (shrink_region, scale_P, no_links, swap_outer, drop_multiplier):
+        assert bad(edit) is Verdict.UNKNOWN, edit.__name__
+    # claimed bounds tighter than P gives: refused
+    b = copy.deepcopy(data)
+    b["claimed"]["Z_norm"] *= 0.9
+    assert fam.verify_data(b, g, d).verdict is Verdict.UNKNOWN
+    assert fam.verify_data(data, g, DisturbanceBound(L=L * 1.01, L_dot=None)).verdict is Verdict.UNKNOWN
+
+
+def test_energy_outer_argument_is_refused_for_k4_positive():
+    k, L = (1.2411, 3.754, 0.2084, 0.000125), 1.407
+    r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None))
+    ex = copy.deepcopy(r.certificate.exact)
+    ex["outer"] = {"kind": "energy", "mu": Fraction(1, 100), "sL": Fraction(1)}
+    rep = verify_region_data(ex)
+    assert not rep["passed"] and "energy outer argument" in rep["failures"][0]
+
+
+def test_cross_check_cannot_beat_a_region_certificate():
+    from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
+    k, L = CASES[0][0], CASES[0][1]
+    r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None))
+    cc = cross_check(Gains(*k), CertifiedBounds(**r.certificate.bounds_for_crosscheck()), quick=True)
+    assert not cc.violations
+    assert cc.worst["Z_norm"] <= r.certificate.Z_norm
+
+
+def test_the_claim_test_has_teeth_outside_the_region():
+    """For (10, 2, 5, 0) the region matters: beyond it the same sampled test finds V' above the claim
+    (so the test above would catch a region reported larger than the one certified)."""
+    k, L = (10, 2, 5, 0), 1.0
+    r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None))
+    c, g = r.certificate, Gains(*k)
+    region = r.evidence["region"]["region_S"][-1]
+    rng = np.random.default_rng(1)
+    worst = -math.inf
+    for _ in range(300):
+        S0 = rng.normal(size=3) * math.sqrt(region) * rng.uniform(0.01, 30)
+        Z0 = rng.normal(size=3) * c.Z_norm * rng.uniform(0.1, 10)
+        for level in (3.0, 30.0, 300.0, 3000.0):
+            S, Z = _on_level(c.P, S0, Z0, level)
+            rr = np.linalg.norm(S)
+            if rr <= region:
+                continue
+            vd, bound = _vdot_worst(c.P, g, L, S, Z), -(c.alpha1 * rr ** -0.5) * (level - 1)
+            worst = max(worst, (vd - bound) / (1 + abs(vd) + abs(bound)))
+    assert worst > 1e-3
