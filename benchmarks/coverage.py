@@ -24,6 +24,8 @@ quantiles of the ||S|| and ||Z|| bounds over the strongest attack:
   comparison).  The looseness left is in the bounds.
   Attacks are cached in the user cache (``benchmarks/coverage_attacks.json``; they do not
   depend on the code under test, so a baseline run reuses them);
+* for every certified set a sampled dV/dt <= 0 test on V = 1 with the worst admissible xi
+  (:func:`sampled_vdot`, independent of the LMI);
 * for every ``attack-every``-th certified set also ``simulation.crosscheck.cross_check(...,
   quick=False)`` (disturbance library, relays, tuned adversary search); a violation there is a
   contradicted certificate and is listed.
@@ -130,6 +132,22 @@ def cached_attack(k, L, cache: dict) -> dict:
     return cache[key]
 
 
+def sampled_vdot(g, cert, L: float, n: int = 2000) -> float:
+    """Largest dV/dt on V = 1 over ``n`` sampled reduced states with the worst admissible xi
+    (L grad_S V/||grad_S V||, dV/dt is affine in xi), relative to the size of its terms: > 1e-9 is a
+    contradiction.  Independent of the LMI (``simulation.pointwise.worst_case_vdot``); every form has
+    a P in zeta = [S/||S||^1/2; S; Z] (rank 2 for gsta), so all certificates are sampled."""
+    from gainsynth.simulation.lyapunov import scale_to_level
+    from gainsynth.simulation.pointwise import reduced_directions, worst_case_vdot
+    P = np.asarray(cert.P, dtype=float)
+    Sd, Zd = reduced_directions(n, np.random.default_rng(0))
+    t = scale_to_level(P, Sd, Zd, 1.0)
+    ok = np.isfinite(t) & (t > 0)
+    S, Z = t[ok, None] * Sd[ok], t[ok, None] * Zd[ok]
+    vdot, scale = worst_case_vdot(g, P, L, S, Z)
+    return float(np.max(vdot / scale))
+
+
 def q(xs, p):
     xs = sorted(xs)
     if not xs:
@@ -177,6 +195,7 @@ def main(argv=None) -> None:
             row["relay"] = att
             if att["S"] > row["S"] * (1 + 5e-3) or att["Z"] > row["Z"] * (1 + 5e-3):
                 row["contradicted"] = f"relay attack {att} exceeds the certified bounds"
+            row["vdot"] = sampled_vdot(g, r.certificate, L)
             if a.attack_every and (n_cert - 1) % a.attack_every == 0:
                 from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
                 cc = cross_check(g, CertifiedBounds(**r.certificate.bounds_for_crosscheck()), quick=False,
@@ -217,6 +236,12 @@ def report(rows, total) -> None:
     print(f"== contradicted by the relay attack: {len(contra)}")
     for r in contra:
         print(f"   #{r['i']} {r['k']} L={r['L']}: {r['contradicted']}")
+    vd = [r for r in cert if r.get("vdot") is not None]
+    bad_vd = [r for r in vd if r["vdot"] > 1e-9]
+    print(f"== sampled dV/dt on V = 1 (2000 states each, worst xi): {len(vd)} certificates, largest relative "
+          f"dV/dt {max((r['vdot'] for r in vd), default=float('nan')):.3g}; contradicted: {len(bad_vd)}")
+    for r in bad_vd:
+        print(f"   #{r['i']} {r['k']} L={r['L']}: dV/dt/scale = {r['vdot']:.3g} on V = 1")
     cc = [r for r in cert if "cc" in r]
     bad = [r for r in cc if r["cc"]["violations"]]
     print(f"== cross-checked (quick=False): {len(cc)}; contradicted: {len(bad)}")

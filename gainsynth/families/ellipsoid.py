@@ -182,9 +182,9 @@ class EllipsoidFamily:
                 best = got + (form,)
                 break                                  # the plan is ordered best first
         if best is not None and best[0].form not in ("gsta", "region") and best[0].Z_norm > LOOSE_Z * float(nz.L):
-            best = self._tighter(nz, best, plan, statuses, tally, bisect_steps)
-            if region:
-                best = self._try_region(nz, best, statuses, tally, tried, bisect_steps) or best
+            # region links from this certificate; the retries at other s^2 scales only when they fail
+            refined = self._try_region(nz, best, statuses, tally, tried, bisect_steps) if region else None
+            best = refined or self._tighter(nz, best, plan, statuses, tally, bisect_steps)
         if best is None:
             why = ("no solved point passed the margin and the exact re-check "
                    f"(forms tried: {', '.join(tried) or 'none'})")
@@ -267,9 +267,9 @@ class EllipsoidFamily:
         ex = R.region_links(nz, outer, search, statuses, tally, bisect_steps, z_beat)
         if ex is None:
             return None
-        rep = R.verify_region_data(ex)
+        rep = R.verify_region_data(ex)          # the whole chain: outer argument, links, containment
         tally["exact_checks"] += 1
-        if not rep["passed"]:          # region_links re-checked it already: cannot happen, never trusted
+        if not rep["passed"]:
             statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
             return None
         return certificate_from_exact(nz, ex), rep, R.REGION_FORM
@@ -415,6 +415,9 @@ class EllipsoidFamily:
             "     = (1/s) x'(Qw + N1)x + x'(Qu + N2)x + perpendicular terms   (N's vanish identically)",
             "  Qw + N1 < 0, Qu + N2 < 0, Pi_w < 0, Pi_u < 0  =>  V' <= -(alpha1/s + alpha2)(V - 1).",
             "  Bounds: ||Z|| <= sqrt((P^-1)_33); ||S|| <= min((P^-1)_11, r*), k1 r*^(1/2) + k2 r* = Zmax + L.",
+            "  Region form (k2 > 0 = k4, or a loose certificate): Qw + N1 < 0 and Qw + N1 + sbar (Qu + N2) < 0",
+            "     give the same decay on ||S|| <= sbar^2 only; an outer argument (energy, or a verified",
+            "     certificate's ||S|| bound < sbar^2) brings every trajectory there for good (theory.md II.9).",
             f"  normalised gains: kappa2 = k2 L/k1^2 = {float(nz.kappa[1]):.4g}, "
             f"kappa3 = k3/k1^2 = {float(nz.kappa[2]):.4g}, kappa4 = k4 L^2/k1^4 = {float(nz.kappa[3]):.4g}",
             f"  physical floor: ||Z|| bound >= L = {disturbance.L:.4g}; "

@@ -11,8 +11,8 @@ on its own any more, which is what made the global 3-state form impossible for k
 (§II.2b) and loose for tiny kappa4.  With {V <= 1} inside the region ((P^-1)_11 < sbar^2) the set is
 invariant; it attracts once every trajectory ends up in the region for good, which an *outer*
 argument proves: the k4 = 0 energy argument of §II.8 (r <= r_K ultimately) or an already verified
-certificate whose own set lies inside the region.  Links chain: each link's set is the next one's
-outer argument, and a smaller region gives a tighter V.
+certificate whose ||S|| bound (over its set, or ultimate) lies inside the region.  Links chain:
+each link's set is the next one's outer argument, and a smaller region gives a tighter V.
 
 Nothing here certifies anything on its own: :func:`verify_region_data` re-checks every link and the
 chain exactly (``ellipsoid_exact`` conventions: float eigenvalues plus LDL^T over Q).
@@ -43,8 +43,13 @@ CAP_SLACK = 1e-6
 #: At most this many links, and a link is kept only when it is this much tighter in ||Z||.
 MAX_LINKS = 4
 LINK_GAIN = 0.005
-#: Region radii tried per link: sbar = s_min (3/2)^j, j < SBAR_PROBES (up to ~38 x s_min).
+#: Region radii tried per link: sbar = s_min (3/2)^j, J_START <= j < SBAR_PROBES (up to ~38 x s_min),
+#: the smallest that works, then j < J_START (J_START = 0 for a first link from the energy argument).
 SBAR_PROBES = 10
+J_START = 1
+#: A further link is tried only when the last one's ||S|| bound put the region this much lower (in s):
+#: measured on the bench grid, a second link from a region within 3 % of the first only repeated it.
+LINK_SHRINK = 0.9
 #: Region blocks: (name, weighted block, unweighted block) combined as W + sbar U.
 REGION_BLOCKS = (("weighted", "weighted", None), ("region", "weighted", "unweighted"),
                  ("perp_weighted", "perp_weighted", None), ("perp_region", "perp_weighted", "perp_unweighted"))
@@ -182,8 +187,9 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
     ``{"kind": "certificate", "ex": <verified exact data>}``.  ``search_fn`` is
     ``ellipsoid_search.search`` (passed in: this module does not import the search).
     Links are added while each tightens ||Z|| by LINK_GAIN over the one before; the chain is
-    returned only if its last link beats ``z_to_beat`` (physical ||Z||) by LINK_GAIN and passes
-    :func:`verify_region_data`."""
+    returned only if its last link beats ``z_to_beat`` (physical ||Z||) by LINK_GAIN.  Every link
+    passed its own exact check; the caller re-checks the whole chain (:func:`verify_region_data`)
+    before anything is reported."""
     from gainsynth.families.ellipsoid_bounds import bounds_from_P
     sh = nz.sh
     r_prev = (outer["r_K"] * sh * sh if outer["kind"] == "energy"
@@ -192,7 +198,9 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
     links: list = []
     best_z = math.inf          # a first link looser than the outer set still shrinks the region
     for _ in range(MAX_LINKS):
-        link = _link(nz, _sbar_above(r_prev, sh), base_form, search_fn, statuses, tally, bisect_steps)
+        # from the energy argument's r_K (far above the attractor) the smallest region comes first
+        j_start = 0 if (outer["kind"] == "energy" and not links) else J_START
+        link = _link(nz, _sbar_above(r_prev, sh), base_form, search_fn, statuses, tally, bisect_steps, j_start)
         if link is None:
             break
         z = bounds_from_P(link, nz.k, nz.L)["Z"]
@@ -200,21 +208,24 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
             break
         links.append(link)
         best_z = z
-        r_prev = set_r_bound(link, nz.k, nz.L)
+        r_next = set_r_bound(link, nz.k, nz.L)
+        if r_next > r_prev * LINK_SHRINK ** 2:
+            break
+        r_prev = r_next
     if not links or best_z >= z_to_beat * (1 - LINK_GAIN):
         return None
     out_data = ({"kind": "energy", "mu": outer["mu"], "sL": outer["sL"]} if outer["kind"] == "energy"
                 else {"kind": "certificate", "ex": outer["ex"]})
-    ex = {"form": "region", "k": nz.k, "L": nz.L, "outer": out_data, "links": links}
-    return ex if verify_region_data(ex)["passed"] else None
+    return {"form": "region", "k": nz.k, "L": nz.L, "outer": out_data, "links": links}
 
 
-def _link(nz, s_min: Fraction, base_form, search_fn, statuses, tally, bisect_steps) -> dict | None:
-    """One link on the smallest region that works: sbar = s_min (3/2)^j for j = 0, 1, ... up to
-    SBAR_PROBES (a smaller region relaxes the LMI W + sbar U but caps the ellipsoid's reach in s;
-    measured, the bound is best just above the feasible threshold and grows beyond it), then the
-    exact check of its float candidates.  The exact link data, or None."""
-    for j in range(SBAR_PROBES):
+def _link(nz, s_min: Fraction, base_form, search_fn, statuses, tally, bisect_steps,
+          j_start: int) -> dict | None:
+    """One link on the smallest region that works: sbar = s_min (3/2)^j for j = j_start, j_start + 1,
+    ... (a smaller region relaxes the LMI W + sbar U but caps the ellipsoid's reach in s; measured,
+    the bound is mostly best just above the feasible threshold) whose float candidates pass the
+    exact check, then j < j_start.  The exact link data, or None."""
+    def solve_at(j):
         sbar = Fraction(float(s_min) * 1.5 ** j).limit_denominator(10**6)   # small exact numbers
         while sbar < s_min:
             sbar *= 1 + SBAR_SLACK
@@ -224,8 +235,17 @@ def _link(nz, s_min: Fraction, base_form, search_fn, statuses, tally, bisect_ste
         pts, polish = search_fn(nzd, REGION_FORM, sdp, statuses, bisect_steps, outer=True)
         tally["n"] += sdp.n_solves
         tally["sec"] += sdp.solver_seconds
-        if not pts:
+        return (sbar, nzd, pts, polish) if pts else None
+
+    # the first j from j_start up whose float candidates pass the exact check (on the bench grid the
+    # threshold sat at j = 2; j = 0 and 1 cost an infeasible search of 13 solves each, and where
+    # j = 1 and j = 2 both worked the bounds agreed to 1e-5); the float check's relative margin can
+    # fail at large sbar (block norms ~1e4), so the smaller radii are the last resort
+    for j in list(range(j_start, SBAR_PROBES)) + list(range(j_start)):
+        got = solve_at(j)
+        if got is None:
             continue
+        sbar, nzd, pts, polish = got
         cands = list(pts) + ([None] if polish is not None else [])
         for p in cands:
             if p is None:
@@ -241,7 +261,6 @@ def _link(nz, s_min: Fraction, base_form, search_fn, statuses, tally, bisect_ste
             if _check_link(ex, fast_rationals(ex))["passed"]:
                 return ex
             statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
-        return None
     return None
 
 
