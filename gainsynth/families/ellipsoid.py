@@ -20,7 +20,10 @@ Pipeline of :meth:`EllipsoidFamily.certify`:
 4. round the best float candidate to rationals, project it exactly onto the form's identities,
    map it *exactly* to physical units and re-check every block in float (eigenvalues) and
    exactly (LDL^T over Q), plus the multiplier identity, the declared zero rows (exact) and
-   P > 0 (``ellipsoid_exact``).  Only a point that passes every check is ``certified``.
+   P > 0 (``ellipsoid_exact``).  Only a point that passes every check is ``certified``;
+5. k2 > 0 = k4: the gsta form first; a loose certificate (||Z|| > 1.12 L), or none, is refined by
+   region links, 3-state V's certified on ||S|| <= sbar^2 only (``ellipsoid_tries``,
+   ``ellipsoid_region``, theory.md §II.9).
 """
 from __future__ import annotations
 
@@ -35,13 +38,13 @@ import numpy as np
 from gainsynth import verify as V
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import MethodResult, Recheck, Verdict, build_options
-from gainsynth.families.ellipsoid_conic import Form
 from gainsynth.families.ellipsoid_certificate import EllipsoidCertificate, certificate_from_exact
 from gainsynth.families.ellipsoid_core import to_array
 from gainsynth.families.ellipsoid_exact import (EXACT_MARGIN, FLOAT_REL_MARGIN, S0, Normalisation,
                                                d2_candidates, exact_data, to_jsonable)
 from gainsynth.families.ellipsoid_verify import recheck_data, verify_exact_data
 from gainsynth.families.ellipsoid_search import _CACHE, forms_for, sdp_for, search
+from gainsynth.families.ellipsoid_tries import try_gsta, try_gsta_curve, try_region
 from gainsynth.gains import DisturbanceBound, Gains, initial_state
 
 __all__ = ["EllipsoidFamily", "EllipsoidOptions", "EllipsoidCertificate", "FORM_NAMES",
@@ -54,7 +57,6 @@ FORM_NAMES = ("3-state", "energy", "2-state", "gsta", "gsta-curve", "region")
 #: costs 20-70 s where it is needed (CVXPY rebuilds its problem per solve), which a default certify
 #: or a sweep should not pay for every k2 > 0 = k4 gain set the plain gsta form misses.
 OPT_IN_FORMS = ("gsta-curve",)
-GSTA_FORM = Form("gsta")
 #: A certificate with ||Z|| > LOOSE_Z L gets up to LOOSE_TRIES more s^2 scales (the bound can depend
 #: on d2 by 10-20 % for kappa2 < 1e-4, e.g. k = (26.09, 0.0606, 0.317, 0.0321), L = 0.516).
 LOOSE_Z = 1.12
@@ -166,11 +168,11 @@ class EllipsoidFamily:
             # gsta (fast, tight where kappa(sbar)/2k3 is mild), then region links from its set or, when
             # it failed, from the energy argument; the slow curve variant only when asked for
             if forms is None or "gsta" in forms:
-                best = self._try_gsta(nz, statuses, tally, tried)
+                best = try_gsta(nz, statuses, tally, tried)
             if region and (best is None or best[0].Z_norm > LOOSE_Z * float(nz.L)):
-                best = self._try_region(nz, best, statuses, tally, tried, bisect_steps) or best
+                best = try_region(nz, best, statuses, tally, tried, bisect_steps) or best
             if best is None and curve:
-                best = self._try_gsta_curve(nz, statuses, tally, tried)
+                best = try_gsta_curve(nz, statuses, tally, tried)
         # pass 1: every (s^2 scale, form) from the alpha1 start only; pass 2: with the outer alpha1 grid
         # (a far alpha1 certifies, but looser than the start at a better-scaled d2: try that first)
         plan = [(d2, form, outer) for outer in (False, True) for d2 in d2_candidates(float(nz.kappa[1]))
@@ -183,7 +185,7 @@ class EllipsoidFamily:
                 break                                  # the plan is ordered best first
         if best is not None and best[0].form not in ("gsta", "region") and best[0].Z_norm > LOOSE_Z * float(nz.L):
             # region links from this certificate; the retries at other s^2 scales only when they fail
-            refined = self._try_region(nz, best, statuses, tally, tried, bisect_steps) if region else None
+            refined = try_region(nz, best, statuses, tally, tried, bisect_steps) if region else None
             best = refined or self._tighter(nz, best, plan, statuses, tally, bisect_steps)
         if best is None:
             why = ("no solved point passed the margin and the exact re-check "
@@ -247,68 +249,6 @@ class EllipsoidFamily:
         tally["n"] += sdp.n_solves - n0
         tally["sec"] += sdp.solver_seconds - s0
         return got
-
-    @staticmethod
-    def _try_region(nz, best, statuses, tally, tried, bisect_steps):
-        """The region form (theory.md §II.9): 3-state links on ||S|| <= sbar^2 chained from an outer
-        argument, the k4 = 0 energy argument (``best`` None) or the certificate ``best`` (any form but
-        region); kept only when tighter in ||Z|| than ``best``.  (cert, report, form) or None."""
-        from gainsynth.families import ellipsoid_region as R
-        if best is None:
-            from gainsynth.families.ellipsoid_gsta import best_outer
-            outer = {"kind": "energy", **best_outer(nz.kappa[1], nz.kappa[2])}
-            z_beat = float("inf")
-        else:
-            if best[0].form not in ("3-state", "energy", "2-state", "gsta"):
-                return None
-            outer = {"kind": "certificate", "ex": best[0].exact}
-            z_beat = best[0].Z_norm
-        tried.append("region")
-        ex = R.region_links(nz, outer, search, statuses, tally, bisect_steps, z_beat)
-        if ex is None:
-            return None
-        rep = R.verify_region_data(ex)          # the whole chain: outer argument, links, containment
-        tally["exact_checks"] += 1
-        if not rep["passed"]:
-            statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
-            return None
-        return certificate_from_exact(nz, ex), rep, R.REGION_FORM
-
-    @staticmethod
-    def _try_gsta(nz, statuses, tally, tried):
-        """The generalized-STA form for k2 > 0, k4 = 0 (theory.md §II.8): (cert, report, form) or None."""
-        from gainsynth.families import ellipsoid_gsta as G
-        t0 = time.perf_counter()
-        reg, cands = G.search_gsta(nz.kappa, statuses)
-        tally["sec"] += time.perf_counter() - t0
-        tally["n"] += sum(statuses.values())
-        tried.append("gsta")
-        for _level, alpha, P in cands:
-            tally["exact_checks"] += 1
-            ex = G.exact_gsta(nz.k, nz.L, reg, alpha, P)
-            rep = verify_exact_data(ex)
-            if rep["passed"]:
-                return certificate_from_exact(nz, ex), rep, GSTA_FORM
-            statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
-        return None
-
-    @staticmethod
-    def _try_gsta_curve(nz, statuses, tally, tried):
-        """The gsta curve variant (theory.md §II.8b, opt-in): the energy outer argument's region is too
-        large for the vertex LMI; a second V proves the region and both are checked along all of s."""
-        from gainsynth.families import ellipsoid_gsta2 as G2
-        t0 = time.perf_counter()
-        got = G2.search_curve(nz.kappa)
-        tally["sec"] += time.perf_counter() - t0
-        tried.append("gsta (curve)")
-        if got is not None:
-            tally["exact_checks"] += 1
-            ex = G2.exact_curve_gsta(nz.k, nz.L, nz.kappa, got)
-            rep = verify_exact_data(ex)
-            if rep["passed"]:
-                return certificate_from_exact(nz, ex), rep, GSTA_FORM
-            statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
-        return None
 
     def _verify_point(self, nz, form, vals, a1, a2, statuses):
         ex = exact_data(nz, form, vals, a1, a2)
