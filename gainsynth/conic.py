@@ -204,6 +204,14 @@ def model_key(*items) -> str:
     return h.hexdigest()[:32]
 
 
+def stack_fixed(A_rows: list, b_rows: list, fixed: int, val: float) -> tuple:
+    """``(A, b, col)``: the stacked rows with the fixed variable (level t, or margin lam) set to
+    ``val`` (moved into b) and its column ``col`` dropped from A."""
+    A = np.vstack(A_rows)
+    col = A[:, fixed].copy()
+    return np.delete(A, fixed, axis=1), np.concatenate(b_rows) - col * val, col
+
+
 class SvecRows:
     """Row map of one PSD cone ``-M[keep, keep] (scaled)`` in Clarabel's PSDTriangle order.
 

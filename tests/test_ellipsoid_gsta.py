@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from gainsynth.closed_loop import rhs
+from level_sets import on_level
 from gainsynth.families.base import Verdict
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.families.ellipsoid_gsta import outer_constants, verify_gsta_data
@@ -74,16 +75,6 @@ def _vdot_worst(c, S, Z, h=1e-7):
     return (_V(c, S + eps * dS, Z + eps * dZ) - _V(c, S - eps * dS, Z - eps * dZ)) / (2 * eps)
 
 
-def _on_level(c, S, Z, level):
-    lo, hi = 0.0, 1.0
-    while _V(c, hi * S, hi * Z) < level:
-        hi *= 2
-    for _ in range(60):
-        mid = (lo + hi) / 2
-        lo, hi = (mid, hi) if _V(c, mid * S, mid * Z) < level else (lo, mid)
-    return hi * S, hi * Z
-
-
 def test_vdot_is_negative_on_the_level_set_for_the_worst_disturbance(res):
     k, L, r = res
     c = r.certificate
@@ -94,7 +85,7 @@ def test_vdot_is_negative_on_the_level_set_for_the_worst_disturbance(res):
         S0 = rng.normal(size=3) * (c.S_direct ** 0.5) * rng.uniform(0.05, 1.5)
         Z0 = rng.normal(size=3) * c.Z_norm
         for level in (1.0, 1.3):
-            S, Z = _on_level(c, S0, Z0, level)
+            S, Z = on_level(lambda S, Z: _V(c, S, Z), S0, Z0, level)
             if np.linalg.norm(S) == 0 or np.linalg.norm(S) > region_S:
                 continue
             rr = np.linalg.norm(S)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from gainsynth.closed_loop import rhs
+from level_sets import on_level
 from gainsynth.families.base import Verdict
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.families.ellipsoid_region import verify_region_data
@@ -73,16 +74,6 @@ def _vdot_worst(P, g, L, S, Z, h=1e-7):
     return (_V(P, S + eps * dS, Z + eps * dZ) - _V(P, S - eps * dS, Z - eps * dZ)) / (2 * eps)
 
 
-def _on_level(P, S, Z, level):
-    lo, hi = 0.0, 1.0
-    while _V(P, hi * S, hi * Z) < level:
-        hi *= 2
-    for _ in range(60):
-        mid = (lo + hi) / 2
-        lo, hi = (mid, hi) if _V(P, mid * S, mid * Z) < level else (lo, mid)
-    return hi * S, hi * Z
-
-
 def test_vdot_claim_on_the_region_by_finite_differences(res):
     k, L, outer, r = res
     c = r.certificate
@@ -94,7 +85,7 @@ def test_vdot_claim_on_the_region_by_finite_differences(res):
         S0 = rng.normal(size=3) * math.sqrt(c.S_direct) * rng.uniform(0.01, 2.0)
         Z0 = rng.normal(size=3) * c.Z_norm
         for level in (1.0, 1.2, 2.0):
-            S, Z = _on_level(c.P, S0, Z0, level)
+            S, Z = on_level(lambda S, Z: _V(c.P, S, Z), S0, Z0, level)
             rr = np.linalg.norm(S)
             if rr == 0 or rr > region:
                 continue
@@ -175,7 +166,7 @@ def test_the_claim_test_has_teeth_outside_the_region():
         S0 = rng.normal(size=3) * math.sqrt(region) * rng.uniform(0.01, 30)
         Z0 = rng.normal(size=3) * c.Z_norm * rng.uniform(0.1, 10)
         for level in (3.0, 30.0, 300.0, 3000.0):
-            S, Z = _on_level(c.P, S0, Z0, level)
+            S, Z = on_level(lambda S, Z: _V(c.P, S, Z), S0, Z0, level)
             rr = np.linalg.norm(S)
             if rr <= region:
                 continue

@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from gainsynth.conic import (_CSC, SvecRows, bilinear_coeffs, bilinear_consistent, clarabel_solve,
-                             compile_bilinear, extract_bilinear, independent_rows, model_key, svec_index)
+                             compile_bilinear, extract_bilinear, independent_rows, model_key, stack_fixed,
+                             svec_index)
 from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
                                               multiplier_basis)
 
@@ -93,6 +94,27 @@ def form_for(kind: str, kappa2_zero: bool, kappa4_zero: bool) -> Form:
         return Form("2-state", (("weighted", (2,)), ("unweighted", (0, 1, 2, 3, 4, 5)),
                                 ("perp_unweighted", (0, 1))), (1,))
     raise ValueError(kind)
+
+
+def finish_solve(counter, layout, sol, status: str, dt: float, fixed: int, val: float) -> tuple:
+    """``(status, values or None)`` of one Clarabel solve: counts it on ``counter`` (``n_solves``,
+    ``solver_seconds``), keeps only ``Solved`` with finite values, and reads Pt, c, tau, lam, t (and
+    the full vector x, the fixed variable re-inserted) with the variable layout of ``layout``."""
+    counter.n_solves += 1
+    if sol is None:
+        return status, None
+    counter.solver_seconds += dt
+    if status != "Solved":
+        return status, None
+    x = np.insert(np.array(sol.x), fixed, val)
+    if not np.all(np.isfinite(x)):
+        return "NonFinite", None
+    Pt = np.zeros((3, 3))
+    for qq, (i, j) in enumerate(P_IDX):
+        Pt[i, j] = Pt[j, i] = x[layout.i_P + qq]
+    return status, {"Pt": Pt, "c": x[layout.i_c:layout.i_c + layout.nb].copy(),
+                    "tau": x[layout.i_tau:layout.i_tau + 4].copy(), "lam": float(x[layout.i_lam]),
+                    "t": float(x[layout.i_t]), "x": x}
 
 
 class ConicEllipsoidSDP:
@@ -297,13 +319,8 @@ class ConicEllipsoidSDP:
         A_rows.append(As)
         b_rows.append(bs)
         cones.append(clarabel.PSDTriangleConeT(m))
-        A = np.vstack(A_rows)
-        b = np.concatenate(b_rows)
-        # substitute the fixed variable (level t, or margin lam) and drop its column
         q, fixed, val = self._objective(lam_fixed, level)
-        col = A[:, fixed].copy()
-        b = b - col * val
-        A = np.delete(A, fixed, axis=1)
+        A, b, col = stack_fixed(A_rows, b_rows, fixed, val)
         return q, A, b, cones, fixed, val, col
 
     def _objective(self, lam_fixed, level) -> tuple:
@@ -403,22 +420,9 @@ class ConicEllipsoidSDP:
         else:
             q, A, b, cones, fixed, val, col = self._assemble(theta, lam_fixed, level, weights, bscale)
         sol, status, dt = clarabel_solve(q, A, b, cones, options)
-        self.n_solves += 1
-        if sol is None:
+        status, vals = finish_solve(self, self, sol, status, dt, fixed, val)
+        if vals is None:
             return status, None, None, None
-        self.solver_seconds += dt
-        if status != "Solved":
-            return status, None, None, None
-        x = np.insert(np.array(sol.x), fixed, val)
-        if not np.all(np.isfinite(x)):
-            return "NonFinite", None, None, None
-        Pt = np.zeros((3, 3))
-        for qq, (i, j) in enumerate(P_IDX):
-            Pt[i, j] = Pt[j, i] = x[self.i_P + qq]
-        vals = {"Pt": Pt, "c": x[self.i_c:self.i_c + self.nb].copy(),
-                "tau": x[self.i_tau:self.i_tau + 4].copy(), "lam": float(x[self.i_lam]),
-                "t": float(x[self.i_t])}
-        vals["x"] = x
         if lam_fixed is None:
             z = np.asarray(sol.z)
             # sensitivity of the max margin to the level (b = b0 - col t, d(-lam)/db = -z), a

@@ -27,8 +27,8 @@ import numpy as np
 
 from gainsynth import verify as V
 from gainsynth._rational import fast_rationals
-from gainsynth.conic import SvecRows, clarabel_solve
-from gainsynth.families.ellipsoid_conic import BLOCKS, Form, form_for
+from gainsynth.conic import SvecRows, clarabel_solve, stack_fixed
+from gainsynth.families.ellipsoid_conic import BLOCKS, Form, finish_solve, form_for
 from gainsynth.families.ellipsoid_core import X_EXPS_ELLIPSOID, multiplier_residual
 from gainsynth.families.ellipsoid_exact import (EXACT_MARGIN, FLOAT_REL_MARGIN, S0, build_check_blocks,
                                                exact_data)
@@ -116,11 +116,9 @@ class RegionSDP:
             A_rows.append(Ak)
             b_rows.append(bk)
             cones.append(clarabel.PSDTriangleConeT(mk))
-        A = np.vstack(A_rows)
-        rhs = np.concatenate(b_rows)
         q, fixed, val = b._objective(None, level)
-        col = A[:, fixed].copy()
-        return q, np.delete(A, fixed, axis=1), rhs - col * val, cones, fixed, val, col
+        A, rhs, col = stack_fixed(A_rows, b_rows, fixed, val)
+        return q, A, rhs, cones, fixed, val, col
 
     def solve(self, theta, *, level=None, lam_fixed=None, options=None, **_unused):
         """``(status, values or None, lam, t)`` as :meth:`ConicEllipsoidSDP.solve` (max-margin mode)."""
@@ -128,22 +126,10 @@ class RegionSDP:
             raise ValueError("the region SDP has the max-margin mode only")
         q, A, rhs, cones, fixed, val, col = self.assemble(np.asarray(theta, float), level)
         sol, status, dt = clarabel_solve(q, A, rhs, cones, options)
-        self.n_solves += 1
-        if sol is None:
+        status, vals = finish_solve(self, self.base, sol, status, dt, fixed, val)
+        if vals is None:
             return status, None, None, None
-        self.solver_seconds += dt
-        if status != "Solved":
-            return status, None, None, None
-        x = np.insert(np.array(sol.x), fixed, val)
-        if not np.all(np.isfinite(x)):
-            return "NonFinite", None, None, None
-        b = self.base
-        Pt = np.zeros((3, 3))
-        for qq, (i, j) in enumerate(((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
-            Pt[i, j] = Pt[j, i] = x[b.i_P + qq]
-        vals = {"Pt": Pt, "c": x[b.i_c:b.i_c + b.nb].copy(), "tau": x[b.i_tau:b.i_tau + 4].copy(),
-                "lam": float(x[b.i_lam]), "t": float(x[b.i_t]), "x": x,
-                "dlam_dt": -float(np.dot(np.asarray(sol.z), col))}
+        vals["dlam_dt"] = -float(np.dot(np.asarray(sol.z), col))
         return status, vals, vals["lam"], vals["t"]
 
     @staticmethod
