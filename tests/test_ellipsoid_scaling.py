@@ -42,3 +42,19 @@ def test_no_stripe_across_the_former_class_boundary():
         for k2 in (1.0, 1.5, 2.0):
             r = fam.certify(Gains(k1, k2, 3, 0.001), d)
             assert r.certified, (k1, k2, r.reason)
+
+
+def test_tiny_kappa4_gets_its_own_s2_scales_last():
+    # kappa4 < kappa2^2: after every kappa2 candidate (unchanged, in order), d2 ~ kappa4^(-1/2)
+    base = d2_candidates(1.27e-5)
+    more = d2_candidates(1.27e-5, 1.95e-11)
+    assert more[:len(base)] == base and len(more) > len(base)
+    assert all(d in D2_LATTICE for d in more) and max(more) >= 10**5
+    assert d2_candidates(0.01, 1e-3) == d2_candidates(0.01)            # kappa4 >= kappa2^2: as before
+
+
+def test_tiny_kappa4_large_k1_is_certified():
+    """kappa2 = 1.3e-5, kappa4 = 2e-11 (held-out sample, seed 2): no kappa2 scale works, d2 = 3e5 does."""
+    r = EllipsoidFamily().certify(Gains(42.48, 0.107, 12.21, 0.001389), DisturbanceBound(L=0.214, L_dot=None))
+    assert r.certified, r.reason
+    assert r.evidence["verification"]["exact"] and r.certificate.Z_norm < 1.2 * 0.214

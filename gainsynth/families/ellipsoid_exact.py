@@ -83,13 +83,18 @@ D2_LATTICE = tuple(Fraction(round(10 ** (j / 2))) for j in range(0, 13))
 D2_PER_KAPPA2 = 0.1
 
 
-def d2_candidates(kappa2: float) -> tuple:
+def d2_candidates(kappa2: float, kappa4: float = 0.0) -> tuple:
     """Scales of the s^2 coordinate to try, best guess first (theory.md (Part II) §II.3).
 
     The LMI forces p22 ~ kappa2^2 p33, so the solver-scaled Pt22 = 16 d2^2 p22 is balanced
     against Pt33 for d2 ~ 1/kappa2; the working window of d2 is about a decade wide, so the
     guess is followed by its lattice neighbours (half a decade up, down, then a decade).
     With kappa2 = 0 (energy / 2-state forms) every d2 from 1 to 1000 worked: 10.
+    When kappa4 is below kappa2^2 the energy form's p22 = kappa4 p33 (and the 3-state optimum near
+    it) wants d2 ~ kappa4^(-1/2) instead: those lattice points (and half a decade either side) come
+    last, after every kappa2 candidate (measured: k = (42.48, 0.107, 12.21, 0.001389), L = 0.214,
+    kappa2 = 1.3e-5, kappa4 = 2e-11 certifies at d2 = 3e5 and 1e6 and at none of the kappa2
+    candidates 1e2..1e5).
     """
     n = len(D2_LATTICE)
     if kappa2 > 0:
@@ -98,6 +103,9 @@ def d2_candidates(kappa2: float) -> tuple:
         j0 = 2
     j0 = min(max(j0, 0), n - 1)
     order = [j0, j0 + 1, j0 - 1, j0 + 2, j0 - 2, j0 - 3, j0 - 4]
+    if 0 < kappa4 < kappa2 ** 2:
+        j4 = round(2 * math.log10(kappa4 ** -0.5))
+        order += [j4, j4 + 1, j4 - 1]
     return tuple(D2_LATTICE[j] for j in dict.fromkeys(min(max(j, 0), n - 1) for j in order))
 
 
