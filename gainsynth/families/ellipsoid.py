@@ -175,8 +175,8 @@ class EllipsoidFamily:
                 best = try_gsta_curve(nz, statuses, tally, tried)
         # pass 1: every (s^2 scale, form) from the alpha1 start only; pass 2: with the outer alpha1 grid
         # (a far alpha1 certifies, but looser than the start at a better-scaled d2: try that first)
-        plan = [(d2, form, outer) for outer in (False, True) for d2 in d2_candidates(float(nz.kappa[1]), float(nz.kappa[3]))
-                for form in cands]
+        d2s = d2_candidates(float(nz.kappa[1]), float(nz.kappa[3]))
+        plan = [(d2, form, outer) for outer in (False, True) for d2 in d2s for form in cands]
         for d2, form, outer in (() if best is not None else plan):
             got = self._certify_at(nz, form, d2, outer, statuses, tally, bisect_steps)
             tried.append(f"{form.name} (d2 = {d2}{', alpha grid' if outer else ''})")
