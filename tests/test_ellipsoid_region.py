@@ -126,7 +126,15 @@ def test_round_trip_and_tampering(res):
     def drop_multiplier(ex):
         lk = ex["links"][-1]
         lk["tau"][0] = {"q": "-1"}
-    for edit in (shrink_region, scale_P, no_links, swap_outer, drop_multiplier):
+    def garbage_outer(ex):        # malformed data: unknown with a reason, never an internal error
+        if ex["outer"]["kind"] == "energy":
+            ex["outer"]["sL"] = "x"
+        else:
+            ex["outer"]["ex"] = "nonsense"
+
+    def garbage_link(ex):
+        ex["links"][-1]["P"] = [[1]]
+    for edit in (shrink_region, scale_P, no_links, swap_outer, drop_multiplier, garbage_outer, garbage_link):
         assert bad(edit) is Verdict.UNKNOWN, edit.__name__
     # claimed bounds tighter than P gives: refused
     b = copy.deepcopy(data)

@@ -147,13 +147,14 @@ def _inv11(P) -> Fraction | None:
     return m11 / det if det > 0 else None
 
 
-def set_r_bound(ex: dict, k, Lq: Fraction) -> Fraction:
+def set_r_bound(ex: dict, k, Lq: Fraction) -> Fraction | None:
     """A bound on ||S|| that every trajectory ends up below for good, from a *verified* certificate
     or link ``ex``: the smallest of its bounds (``bounds_from_P``: direct over {V <= 1}, or ultimate:
     cascade, section, energy cascade; each holds on an invariant set every trajectory approaches,
-    theory.md §II.4), as the exact value of that outward-rounded float."""
+    theory.md §II.4), as the exact value of that outward-rounded float (None if it is not finite)."""
     from gainsynth.families.ellipsoid_bounds import bounds_from_P
-    return Fraction(bounds_from_P(ex, k, Lq)["S"])
+    S = bounds_from_P(ex, k, Lq)["S"]
+    return Fraction(S) if math.isfinite(S) else None
 
 
 def _sbar_above(r_bound: Fraction, sh: Fraction) -> Fraction:
@@ -180,6 +181,8 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
     sh = nz.sh
     r_prev = (outer["r_K"] * sh * sh if outer["kind"] == "energy"
               else set_r_bound(outer["ex"], nz.k, nz.L))
+    if r_prev is None:
+        return None
     base_form = form_for("3-state", False, nz.kappa[3] == 0)
     links: list = []
     best_z = math.inf          # a first link looser than the outer set still shrinks the region
@@ -195,7 +198,7 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
         links.append(link)
         best_z = z
         r_next = set_r_bound(link, nz.k, nz.L)
-        if r_next > r_prev * LINK_SHRINK ** 2:
+        if r_next is None or r_next > r_prev * LINK_SHRINK ** 2:
             break
         r_prev = r_next
     if not links or best_z >= z_to_beat * (1 - LINK_GAIN):

@@ -51,7 +51,7 @@ def recheck_data(data: dict, gains: Gains, disturbance: DisturbanceBound) -> tup
         return False, f"the certificate covers ||xi|| <= {float(Lq):.6g} < the file's L = {disturbance.L:.6g}"
     try:
         rep = verify_exact_data(ex)
-    except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError) as exc:
+    except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError, AttributeError, OverflowError) as exc:
         return False, f"malformed ellipsoid data ({exc})"
     if not rep["passed"]:
         return False, "; ".join(rep["failures"][:3]) or "exact re-check failed"
