@@ -234,20 +234,29 @@ class ConicEllipsoidSDP:
             Ap[r, self._p_var(pk[ii], pk[jj])] = -sc
             if ii == jj:
                 p_diag.append(r)
-        # Schur: [[t, e^T], [e, Pt_red]] >= 0
-        w = pk.index(self.which)
+        As, bs, m = self.schur_rows(self.which, level_var=True)
+        return Ap, bp, np.array(p_diag, dtype=np.intp), As, bs, m
+
+    def schur_rows(self, which: int, level_var: bool = True, level: float = 0.0) -> tuple:
+        """``(A, b, size)`` of the PSD cone [[t, e_w^T], [e_w, Pt_red]] >= 0, i.e. (Pt^-1)_ww <= t
+        (Schur complement), with t the level variable (``level_var``) or the constant ``level``."""
+        pk = self.p_keep
+        w = pk.index(which)
         m = len(pk) + 1
         idx = svec_index(m)
-        As = np.zeros((len(idx), nv))
-        bs = np.zeros(len(idx))
+        A = np.zeros((len(idx), self.nv))
+        b = np.zeros(len(idx))
         for r, (ii, jj, sc) in enumerate(idx):
             if ii == 0 and jj == 0:
-                As[r, self.i_t] = -1.0
+                if level_var:
+                    A[r, self.i_t] = -1.0
+                else:
+                    b[r] = level
             elif ii == 0:
-                bs[r] = sc * (1.0 if jj - 1 == w else 0.0)
+                b[r] = sc * (1.0 if jj - 1 == w else 0.0)
             else:
-                As[r, self._p_var(pk[ii - 1], pk[jj - 1])] = -sc
-        return Ap, bp, np.array(p_diag, dtype=np.intp), As, bs, m
+                A[r, self._p_var(pk[ii - 1], pk[jj - 1])] = -sc
+        return A, b, m
 
     def equality_rows(self, theta, coeffs=None):
         """(A_eq, b_eq) with A_eq v = b_eq: structural zeros of the form at theta."""
@@ -310,18 +319,21 @@ class ConicEllipsoidSDP:
             A_rows.append(Ab)
             b_rows.append(bb)
             cones.append(clarabel.PSDTriangleConeT(sv.m))
-        Ap, bp, p_diag, As, bs, m = self._fixed_rows
-        Ap = Ap.copy()
-        Ap[p_diag, self.i_lam] = wts.get("P", 1.0)
-        A_rows.append(Ap)
-        b_rows.append(bp)
-        cones.append(clarabel.PSDTriangleConeT(len(self.p_keep)))
-        A_rows.append(As)
-        b_rows.append(bs)
-        cones.append(clarabel.PSDTriangleConeT(m))
+        for Ak, bk, mk in self.fixed_psd_blocks(wts.get("P", 1.0)):
+            A_rows.append(Ak)
+            b_rows.append(bk)
+            cones.append(clarabel.PSDTriangleConeT(mk))
         q, fixed, val = self._objective(lam_fixed, level)
         A, b, col = stack_fixed(A_rows, b_rows, fixed, val)
         return q, A, b, cones, fixed, val, col
+
+    def fixed_psd_blocks(self, p_weight: float = 1.0) -> list:
+        """``[(A, b, size), ...]`` of the theta-independent PSD cones: Pt (reduced) - lam p_weight I
+        >= 0 and the Schur block of the level."""
+        Ap, bp, p_diag, As, bs, m = self._fixed_rows
+        Ap = Ap.copy()
+        Ap[p_diag, self.i_lam] = p_weight
+        return [(Ap, bp, len(self.p_keep)), (As, bs, m)]
 
     def _objective(self, lam_fixed, level) -> tuple:
         """(q without the fixed column, fixed index, its value): ``max lam`` at a fixed level t,

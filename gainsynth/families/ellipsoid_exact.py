@@ -28,7 +28,8 @@ from gainsynth.gains import Gains
 from gainsynth.families.ellipsoid_bounds import bounds_from_P, section_cascade
 
 __all__ = ["L_INFLATE", "S0", "FLOAT_REL_MARGIN", "EXACT_MARGIN", "MAX_DEN", "Normalisation",
-           "project_structure", "physical_from_normalised", "build_check_blocks", "verify_core_data",
+           "project_structure", "physical_from_normalised", "build_check_blocks", "rebuild_check_blocks",
+           "verify_core_data",
            "bounds_from_P", "section_cascade", "exact_data", "d2_candidates",
            "to_jsonable", "from_jsonable"]
 
@@ -244,6 +245,24 @@ def _reduce(blocks: dict, zero: dict) -> tuple:
     return out, zeros
 
 
+def rebuild_check_blocks(ex: dict) -> tuple:
+    """``(exact blocks, float blocks, exact tau block)`` of certificate data ``ex`` (3-state layout:
+    k, L, alpha's, P, tau, N1, N2, x_scale, fw, fu, P_scale): the same builder
+    (:func:`build_check_blocks`) on the exact values and on their floats; the float tau block is
+    dropped (tau >= 0 is checked exactly)."""
+    k = ex["k"]
+    blocks_q = build_check_blocks(k, ex["L"] ** 2, ex["alpha1"], ex["alpha2"], ex["P"], ex["tau"],
+                                  ex["N1"], ex["N2"], ex["x_scale"], ex["fw"], ex["fu"], ex["P_scale"])
+    fl = float
+    blocks_f = build_check_blocks(
+        tuple(map(fl, k)), fl(ex["L"] ** 2), fl(ex["alpha1"]), fl(ex["alpha2"]),
+        [[fl(v) for v in r] for r in ex["P"]], tuple(map(fl, ex["tau"])),
+        [[fl(v) for v in r] for r in ex["N1"]], [[fl(v) for v in r] for r in ex["N2"]],
+        tuple(map(fl, ex["x_scale"])), fl(ex["fw"]), fl(ex["fu"]), tuple(map(fl, ex["P_scale"])))
+    blocks_f.pop("tau")
+    return blocks_q, blocks_f, blocks_q.pop("tau")
+
+
 def verify_core_data(ex: dict) -> dict:
     """Float + exact re-check of exact (Fraction) certificate data of the global forms (3-state,
     energy, 2-state; ``ellipsoid_verify.verify_exact_data`` dispatches every form).  Returns a
@@ -255,22 +274,10 @@ def verify_core_data(ex: dict) -> dict:
     if ex.get("form", "3-state") not in ("3-state", "energy", "2-state"):
         return {"passed": False, "failures": [f"not a global-form certificate ({ex.get('form')!r})"]}
     ex = fast_rationals(ex)               # exact either way; GMP rationals are several times faster
-    k = ex["k"]
     zero = {n: tuple(v) for n, v in (ex.get("zero_rows") or {}).items()}
     if ex.get("P_zero_rows"):
         zero["P"] = tuple(ex["P_zero_rows"])
-    args = (k, ex["L"] ** 2, ex["alpha1"], ex["alpha2"], ex["P"], ex["tau"], ex["N1"], ex["N2"],
-            ex["x_scale"], ex["fw"], ex["fu"], ex["P_scale"])
-    blocks_q = build_check_blocks(*args)
-    # float re-check: same builder on floats
-    fl = lambda v: float(v)  # noqa: E731
-    fargs = (tuple(map(fl, k)), fl(ex["L"] ** 2), fl(ex["alpha1"]), fl(ex["alpha2"]),
-             [[fl(v) for v in r] for r in ex["P"]], tuple(map(fl, ex["tau"])),
-             [[fl(v) for v in r] for r in ex["N1"]], [[fl(v) for v in r] for r in ex["N2"]],
-             tuple(map(fl, ex["x_scale"])), fl(ex["fw"]), fl(ex["fu"]), tuple(map(fl, ex["P_scale"])))
-    blocks_f = build_check_blocks(*fargs)
-    blocks_f.pop("tau")
-    tau_q = blocks_q.pop("tau")
+    blocks_q, blocks_f, tau_q = rebuild_check_blocks(ex)
     red_f, zeros_f = _reduce(blocks_f, zero)
     red_q, zeros_q = _reduce(blocks_q, zero)
     fc = V.float_check(red_f, FLOAT_REL_MARGIN)

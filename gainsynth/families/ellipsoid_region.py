@@ -30,8 +30,9 @@ from gainsynth._rational import fast_rationals
 from gainsynth.conic import SvecRows, clarabel_solve, stack_fixed
 from gainsynth.families.ellipsoid_conic import BLOCKS, Form, finish_solve, form_for
 from gainsynth.families.ellipsoid_core import X_EXPS_ELLIPSOID, multiplier_residual
-from gainsynth.families.ellipsoid_exact import (EXACT_MARGIN, FLOAT_REL_MARGIN, S0, build_check_blocks,
-                                               exact_data)
+from gainsynth.families.ellipsoid_bounds import _inv3, bounds_from_P
+from gainsynth.families.ellipsoid_exact import (EXACT_MARGIN, FLOAT_REL_MARGIN, S0, exact_data,
+                                               rebuild_check_blocks)
 
 __all__ = ["REGION_FORM", "RegionSDP", "region_links", "verify_region_data", "set_r_bound"]
 
@@ -72,24 +73,9 @@ class RegionSDP:
         self.n_solves = 0
         self.solver_seconds = 0.0
         self._svec = {n: SvecRows(tuple(range(base.C0[w].shape[0]))) for n, w, _ in REGION_BLOCKS}
-        self._cap_rows = self._cap()
-
-    def _cap(self) -> tuple:
-        """[[cap, e1'], [e1, Pt]] >= 0, cap = (1 - CAP_SLACK) sbar^2 / dz0^2 (scaled units)."""
-        from gainsynth.conic import svec_index
-        b = self.base
-        idx = svec_index(4)
-        A = np.zeros((len(idx), b.nv))
-        rhs = np.zeros(len(idx))
-        cap = (1 - CAP_SLACK) * self.sbar ** 2 / b.dz[0] ** 2
-        for r, (ii, jj, sc) in enumerate(idx):
-            if ii == 0 and jj == 0:
-                rhs[r] = cap
-            elif ii == 0:
-                rhs[r] = sc * (1.0 if jj == 1 else 0.0)
-            else:
-                A[r, b._p_var(ii - 1, jj - 1)] = -sc
-        return A, rhs
+        # (Pt^-1)_11 <= (1 - CAP_SLACK) sbar^2 / dz0^2 (scaled units): {V <= 1} inside the region
+        self._cap_rows = base.schur_rows(0, level_var=False,
+                                         level=(1 - CAP_SLACK) * self.sbar ** 2 / base.dz[0] ** 2)
 
     def assemble(self, theta, level: float) -> tuple:
         """Clarabel data (q, A, b, cones, column of the level) of ``max lam`` at level t."""
@@ -108,11 +94,7 @@ class RegionSDP:
             A_rows.append(Ab)
             b_rows.append(bb)
             cones.append(clarabel.PSDTriangleConeT(sv.m))
-        Ap, bp, p_diag, As, bs, m = b._fixed_rows
-        Ap = Ap.copy()
-        Ap[p_diag, b.i_lam] = 1.0
-        Ac, bc = self._cap_rows
-        for Ak, bk, mk in ((Ap, bp, 3), (As, bs, m), (Ac, bc, 4)):
+        for Ak, bk, mk in b.fixed_psd_blocks() + [self._cap_rows]:
             A_rows.append(Ak)
             b_rows.append(bk)
             cones.append(clarabel.PSDTriangleConeT(mk))
@@ -120,7 +102,7 @@ class RegionSDP:
         A, rhs, col = stack_fixed(A_rows, b_rows, fixed, val)
         return q, A, rhs, cones, fixed, val, col
 
-    def solve(self, theta, *, level=None, lam_fixed=None, options=None, **_unused):
+    def solve(self, theta, *, level=None, lam_fixed=None, options=None):
         """``(status, values or None, lam, t)`` as :meth:`ConicEllipsoidSDP.solve` (max-margin mode)."""
         if lam_fixed is not None:
             raise ValueError("the region SDP has the max-margin mode only")
@@ -139,21 +121,17 @@ class RegionSDP:
 
 
 # ----------------------------------------------------------------------------- exact helpers
-def _inv11(P) -> Fraction | None:
-    """(P^-1)_11 of a symmetric 3x3 rational P (None unless det > 0)."""
-    (a, b, c), (_, d, e), (_, _, f) = P
-    m11 = d * f - e * e
-    det = a * m11 - b * (b * f - c * e) + c * (b * e - c * d)
-    return m11 / det if det > 0 else None
-
-
 def set_r_bound(ex: dict, k, Lq: Fraction) -> Fraction | None:
     """A bound on ||S|| that every trajectory ends up below for good, from a *verified* certificate
     or link ``ex``: the smallest of its bounds (``bounds_from_P``: direct over {V <= 1}, or ultimate:
     cascade, section, energy cascade; each holds on an invariant set every trajectory approaches,
     theory.md §II.4), as the exact value of that outward-rounded float (None if it is not finite)."""
-    from gainsynth.families.ellipsoid_bounds import bounds_from_P
-    S = bounds_from_P(ex, k, Lq)["S"]
+    return _r_of(bounds_from_P(ex, k, Lq))
+
+
+def _r_of(bounds: dict) -> Fraction | None:
+    """The exact value of a ``bounds_from_P`` result's ||S|| bound (None if it is not finite)."""
+    S = bounds["S"]
     return Fraction(S) if math.isfinite(S) else None
 
 
@@ -177,7 +155,6 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
     returned only if its last link beats ``z_to_beat`` (physical ||Z||) by LINK_GAIN.  Every link
     passed its own exact check; the caller re-checks the whole chain (:func:`verify_region_data`)
     before anything is reported."""
-    from gainsynth.families.ellipsoid_bounds import bounds_from_P
     sh = nz.sh
     r_prev = (outer["r_K"] * sh * sh if outer["kind"] == "energy"
               else set_r_bound(outer["ex"], nz.k, nz.L))
@@ -192,12 +169,13 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
         link = _link(nz, _sbar_above(r_prev, sh), base_form, search_fn, statuses, tally, bisect_steps, j_start)
         if link is None:
             break
-        z = bounds_from_P(link, nz.k, nz.L)["Z"]
+        b = bounds_from_P(link, nz.k, nz.L)
+        z = b["Z"]
         if z >= best_z * (1 - LINK_GAIN):
             break
         links.append(link)
         best_z = z
-        r_next = set_r_bound(link, nz.k, nz.L)
+        r_next = _r_of(b)
         if r_next is None or r_next > r_prev * LINK_SHRINK ** 2:
             break
         r_prev = r_next
@@ -247,7 +225,7 @@ def _link(nz, s_min: Fraction, base_form, search_fn, statuses, tally, bisect_ste
             if ex is None:
                 continue
             ex["sbar"] = sbar
-            if _check_link(ex, fast_rationals(ex))["passed"]:
+            if _check_link(fast_rationals(ex))["passed"]:
                 return ex
             statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
     return None
@@ -277,27 +255,17 @@ def _base_sdp(su: Fraction, d2: Fraction, form):
 
 
 # ----------------------------------------------------------------------------- exact re-check
-def _check_link(ex: dict, exq: dict) -> dict:
+def _check_link(exq: dict) -> dict:
     """Float + exact check of one link's blocks (W, W + c U for both parts, P > 0, tau >= 0), the
-    multiplier identity and (P^-1)_11 < (sbar sh)^2.  ``exq``: the same data on GMP rationals."""
+    multiplier identity and (P^-1)_11 < (sbar sh)^2.  ``exq``: the link's data on GMP rationals."""
     k, Lq = exq["k"], exq["L"]
     sh = Lq / k[0]
     sbar = exq["sbar"]
     fails = []
     if not sbar > 0:
         return {"passed": False, "failures": ["sbar > 0 required"]}
-    args = (k, Lq ** 2, exq["alpha1"], exq["alpha2"], exq["P"], exq["tau"], exq["N1"], exq["N2"],
-            exq["x_scale"], exq["fw"], exq["fu"], exq["P_scale"])
-    bq = build_check_blocks(*args)
+    bq, bf, tau_q = rebuild_check_blocks(exq)
     c_q = sbar * sh * exq["fu"] / exq["fw"]          # sbar (physical) in the scaled blocks' units
-    fl = float
-    fargs = (tuple(map(fl, k)), fl(Lq ** 2), fl(exq["alpha1"]), fl(exq["alpha2"]),
-             [[fl(v) for v in r] for r in exq["P"]], tuple(map(fl, exq["tau"])),
-             [[fl(v) for v in r] for r in exq["N1"]], [[fl(v) for v in r] for r in exq["N2"]],
-             tuple(map(fl, exq["x_scale"])), fl(exq["fw"]), fl(exq["fu"]), tuple(map(fl, exq["P_scale"])))
-    bf = build_check_blocks(*fargs)
-    tau_q = bq.pop("tau")
-    bf.pop("tau")
 
     def combined(bl, c):
         out = {"P": bl["P"]}
@@ -315,12 +283,13 @@ def _check_link(ex: dict, exq: dict) -> dict:
     a_ok = exq["alpha1"] > 0 and exq["alpha2"] >= 0
     if not a_ok:
         fails.append("alpha1 > 0 and alpha2 >= 0 required")
-    r_in = _inv11(exq["P"])
+    # (P^-1)_11 once P > 0 is proved exactly (it is one of the exact blocks)
+    r_in = _inv3(exq["P"])[0][0] if xc.passed else None
     inside = r_in is not None and r_in < (sbar * sh) ** 2
-    if not inside:
+    if xc.passed and not inside:
         fails.append("{V <= 1} is not inside the region ((P^-1)_11 >= sbar^2)")
     passed = fc.passed and xc.passed and tc.passed and ident and a_ok and inside
-    return {"passed": passed, "failures": fails, "float": fc, "exact": xc, "r_inside": r_in,
+    return {"passed": passed, "failures": fails, "float": fc, "exact": xc,
             "min_float_slack": min(-b.extreme_eig if b.sense == "<=0" else b.extreme_eig for b in fc.blocks)}
 
 
@@ -328,8 +297,7 @@ def verify_region_data(ex: dict) -> dict:
     """Exact re-check of a region chain: the outer argument, every link, and that each link's region
     holds the previous set ((previous bound on ||S||) < sbar^2, physical).  Returns a report dict."""
     from gainsynth.families.ellipsoid_exact import verify_core_data
-    from gainsynth.families.ellipsoid_gsta import verify_gsta_data
-    from gainsynth.families.ellipsoid_gsta import normalised_kappa, outer_constants
+    from gainsynth.families.ellipsoid_gsta import normalised_kappa, outer_constants, verify_gsta_data
     links = ex.get("links") or []
     if not links:
         return {"passed": False, "failures": ["a region certificate needs at least one link"]}
@@ -364,7 +332,7 @@ def verify_region_data(ex: dict) -> dict:
         if tuple(Fraction(v) for v in link["k"]) != k or Fraction(link["L"]) != Lq:
             fails.append(f"link {i} is for other gains or another L")
             break
-        rep = _check_link(link, fast_rationals(link))
+        rep = _check_link(fast_rationals(link))
         reports.append(rep)
         if not rep["passed"]:
             fails += [f"link {i}: {f}" for f in rep["failures"][:3]]
