@@ -139,10 +139,10 @@ def test_verify_rederives_the_energy_cascade(cert):
     fam = EllipsoidFamily()
     dist = DisturbanceBound(L=L, L_dot=None)
     data = fam.certificate_data(r, Gains(*k), dist)
-    ok, why = recheck_data(data, Gains(*k), dist)
+    ok, why, _ = recheck_data(data, Gains(*k), dist)
     assert ok and "energy-cascade" in why
     data["claimed"]["S_norm"] = r.certificate.S_norm * 0.99          # below what P supports
-    ok, why = recheck_data(data, Gains(*k), dist)
+    ok, why, _ = recheck_data(data, Gains(*k), dist)
     assert not ok and "do not follow" in why
 
 

@@ -84,10 +84,15 @@ class Recheck:
         the proof re-checked, otherwise ``unknown``.
     detail : str
         What was checked, or why the evidence does not support more.
+    bounds : dict of str to float
+        The bounds this re-check derived itself from the data it proved (for the ellipsoid:
+        ``S_norm``, ``Z_norm``); empty when the verdict is not ``certified`` or the method
+        bounds nothing.  Reports show these, never a stored number.
     """
 
     verdict: Verdict
     detail: str
+    bounds: dict[str, float] = field(default_factory=dict)
 
 
 OptionsT = TypeVar("OptionsT")

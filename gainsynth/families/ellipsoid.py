@@ -338,8 +338,8 @@ class EllipsoidFamily:
         the claimed bounds from P.  Anything less re-derives ``unknown`` (no infeasibility proofs)."""
         if not isinstance(data, dict) or data.get("kind") != "ellipsoid":
             return Recheck(Verdict.UNKNOWN, "no ellipsoid certificate in the evidence")
-        r = recheck_data(data, gains, disturbance)
-        return Recheck(Verdict.CERTIFIED if r[0] else Verdict.UNKNOWN, r[1])
+        ok, detail, bounds = recheck_data(data, gains, disturbance)
+        return Recheck(Verdict.CERTIFIED if ok else Verdict.UNKNOWN, detail, bounds if ok else {})
 
     def explain(self, gains: Gains, disturbance: DisturbanceBound, options: Any = None) -> str:
         """The certificate's structure and the normalised gains, with the user's numbers."""

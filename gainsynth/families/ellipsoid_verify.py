@@ -29,13 +29,14 @@ def verify_exact_data(ex: dict) -> dict:
     return verify_core_data(ex)
 
 
-def recheck_data(data: dict, gains: Gains, disturbance: DisturbanceBound) -> tuple[bool, str]:
+def recheck_data(data: dict, gains: Gains, disturbance: DisturbanceBound) -> tuple[bool, str, dict]:
     """Re-derive a stored certificate's verdict (exact data and claimed bounds) without a solver.
 
     Returns
     -------
-    (bool, str)
-        Whether every block re-checked and the claimed bounds follow from P, and what was checked.
+    (bool, str, dict)
+        Whether every block re-checked and the claimed bounds follow from P, what was checked,
+        and the bounds re-derived from the checked P (``S_norm``, ``Z_norm``; empty on failure).
     """
     try:
         ex = from_jsonable(data["exact"])
@@ -44,21 +45,21 @@ def recheck_data(data: dict, gains: Gains, disturbance: DisturbanceBound) -> tup
         k = tuple(Fraction(v) for v in ex["k"])
         Lq = Fraction(ex["L"])
     except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
-        return False, f"malformed ellipsoid data ({exc})"
+        return False, f"malformed ellipsoid data ({exc})", {}
     if k != tuple(gains.as_fractions()):
-        return False, "the certificate's gains differ from the file's gains"
+        return False, "the certificate's gains differ from the file's gains", {}
     if Lq < Fraction(disturbance.L):
-        return False, f"the certificate covers ||xi|| <= {float(Lq):.6g} < the file's L = {disturbance.L:.6g}"
+        return False, f"the certificate covers ||xi|| <= {float(Lq):.6g} < the file's L = {disturbance.L:.6g}", {}
     try:
         rep = verify_exact_data(ex)
     except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError, AttributeError, OverflowError) as exc:
-        return False, f"malformed ellipsoid data ({exc})"
+        return False, f"malformed ellipsoid data ({exc})", {}
     if not rep["passed"]:
-        return False, "; ".join(rep["failures"][:3]) or "exact re-check failed"
+        return False, "; ".join(rep["failures"][:3]) or "exact re-check failed", {}
     b = bounds_from_P(ex, k, Lq)
     tol = 1e-9
     if Z_claim < b["Z"] * (1 - tol) or S_claim < b["S"] * (1 - tol):
         return False, (f"claimed bounds ||S|| <= {S_claim:.6g}, ||Z|| <= {Z_claim:.6g} do not follow "
-                       f"from P (re-derived {b['S']:.6g}, {b['Z']:.6g})")
+                       f"from P (re-derived {b['S']:.6g}, {b['Z']:.6g})"), {}
     return True, (f"every LMI block re-checked exactly (LDL^T) and in float; bounds re-derived from P: "
-                  f"||S|| <= {b['S']:.6g} ({b['kind']}), ||Z|| <= {b['Z']:.6g}")
+                  f"||S|| <= {b['S']:.6g} ({b['kind']}), ||Z|| <= {b['Z']:.6g}"), {"S_norm": b["S"], "Z_norm": b["Z"]}
