@@ -114,8 +114,8 @@ def test_fresh_ellipsoid_certificate_verifies_without_a_solver(tmp_path, ellipso
 
 @pytest.mark.parametrize("edit, needle", [
     ("P", "LDL^T"),
-    ("claimed", "do not follow from P"),
-    ("L", "covers ||xi||"),
+    ("claimed", "tighter than the checked certificate gives"),
+    ("L", "evidence gives unknown"),      # L is re-derived from the file's disturbance: the blocks fail
 ])
 def test_tampered_ellipsoid_certificate_fails(run_cli, tmp_path, ellipsoid_cert, edit, needle):
     from fractions import Fraction

@@ -5,11 +5,17 @@ import numpy as np
 import pytest
 
 from gainsynth.closed_loop import rhs
-from gainsynth.families.ellipsoid import (EllipsoidFamily, EllipsoidCertificate, verify_exact_data)
+from gainsynth.families.ellipsoid import EllipsoidCertificate, EllipsoidFamily
+from gainsynth.families.schema import CertificateDataError
+from gainsynth.families.ellipsoid_registry import FORMS, recheck
 from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_forms,
                                               multiplier_basis, multiplier_residual)
 from gainsynth.families.ellipsoid_symbolic import check_split
 from gainsynth.gains import DisturbanceBound, Gains, PAPER_GAINS, PAPER_L
+
+def verify_exact_data(ex):
+    """The family's re-check of in-memory data: rebuilt from the form's free variables, then verified."""
+    return recheck(FORMS[ex["form"]], ex)
 
 
 @pytest.fixture(scope="module")
@@ -95,17 +101,21 @@ def test_paper_case_certified_and_exact(paper):
 
 def test_tampered_certificate_fails(paper):
     ex = dict(paper.certificate.exact)
-    assert verify_exact_data(ex)["passed"]
+    assert verify_exact_data(ex).passed
     P = [row[:] for row in ex["P"]]
-    P[0][2] = P[0][2] * Fraction(-1)       # flip the coupling sign
+    P[0][2] = P[2][0] = P[0][2] * Fraction(-1)       # flip the coupling sign
     bad = dict(ex, P=P)
-    assert not verify_exact_data(bad)["passed"]
+    assert not verify_exact_data(bad).passed
+    P = [row[:] for row in ex["P"]]
+    P[0][2] = P[0][2] * 2                  # an asymmetric P is malformed data, not a certificate
+    with pytest.raises(CertificateDataError, match="P must be symmetric"):
+        verify_exact_data(dict(ex, P=P))
     bad2 = dict(ex, alpha1=ex["alpha1"] * 50)
-    assert not verify_exact_data(bad2)["passed"]
+    assert not verify_exact_data(bad2).passed
     N1 = [row[:] for row in ex["N1"]]
     N1[1][1] += Fraction(1, 10**6)         # breaks the zero identity
     rep = verify_exact_data(dict(ex, N1=N1))
-    assert not rep["passed"] and not rep["identity"]
+    assert not rep.passed and not rep.identity
 
 
 def test_k2_positive_k4_zero_is_never_falsely_certified():

@@ -6,12 +6,17 @@ import numpy as np
 import pytest
 
 from gainsynth.closed_loop import rhs
-from gainsynth.families.ellipsoid import EllipsoidFamily, verify_exact_data
+from gainsynth.families.ellipsoid import EllipsoidFamily
+from gainsynth.families.ellipsoid_registry import FORMS, recheck
 from gainsynth.families.ellipsoid_core import ellipsoid_forms
 from gainsynth.gains import DisturbanceBound, Gains, PAPER_L
 
 CASES = [((30, 0, 0.5, 0), "2-state"), ((30, 0, 0.5, 0.001), "energy"), ((5, 0, 1, 0), "2-state"),
          ((1, 0, 0.1, 0), "2-state")]
+
+def verify_exact_data(ex):
+    """The family's re-check of in-memory data: rebuilt from the form's free variables, then verified."""
+    return recheck(FORMS[ex["form"]], ex)
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +37,7 @@ def test_certified_exactly(results, k, form):
     cert = r.certificate
     assert cert.Z_norm >= PAPER_L                       # proved floor: no Z bound below L
     assert cert.Z_norm <= 1.25 * PAPER_L
-    assert verify_exact_data(cert.exact)["passed"]
+    assert verify_exact_data(cert.exact).passed
     if form == "2-state":
         P = cert.exact["P"]
         assert P[1][1] == 0 and P[0][1] == 0 and P[1][2] == 0
@@ -53,10 +58,10 @@ def test_tampered_zero_row_fails(results):
     tau = list(ex["tau"])
     tau[1] = Fraction(1, 10**9)                         # tau2 > 0 breaks the zero perp row
     rep = verify_exact_data(dict(ex, tau=tuple(tau)))
-    assert not rep["passed"]
+    assert not rep.passed
     P = [row[:] for row in ex["P"]]
     P[1][1] = Fraction(1, 10**6)                        # an s^2 entry: zero rows no longer zero
-    assert not verify_exact_data(dict(ex, P=P))["passed"]
+    assert not verify_exact_data(dict(ex, P=P)).passed
 
 
 def _V(P, S, Z):

@@ -8,7 +8,7 @@ from scipy.integrate import solve_ivp
 from gainsynth.closed_loop import rhs
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.families.ellipsoid_energy_cascade import energy_cascade
-from gainsynth.families.ellipsoid_exact import bounds_from_P
+from gainsynth.families.ellipsoid_registry import FORMS
 from gainsynth.families.ellipsoid_verify import recheck_data
 from gainsynth.gains import DisturbanceBound, Gains
 from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
@@ -123,10 +123,10 @@ def cert(request):
 def test_energy_cascade_is_reported_and_sound_against_the_relay(cert):
     k, L, r = cert
     c = r.certificate
-    b = bounds_from_P(c.exact, c.exact["k"], c.exact["L"])
+    b = FORMS[c.form].bounds(c.exact)
     assert c.S_bound_kind == "energy-cascade"
-    assert c.S_norm == pytest.approx(b["S_energy"])
-    assert b["S_energy"] < min(b["S_cascade_plain"], b["S_section"], b["S_direct"])
+    assert c.S_norm == pytest.approx(b.extra["S_energy"])
+    assert b.extra["S_energy"] < min(b.extra["S_cascade_plain"], b.extra["S_section"], b.S_direct)
     peak = _relay_peak(k, L)
     assert peak <= c.S_norm
     # tight where the ||Z|| bound is (paper: 1.08x of the relay peak)
@@ -143,7 +143,7 @@ def test_verify_rederives_the_energy_cascade(cert):
     assert ok and "energy-cascade" in why
     data["claimed"]["S_norm"] = r.certificate.S_norm * 0.99          # below what P supports
     ok, why, _ = recheck_data(data, Gains(*k), dist)
-    assert not ok and "do not follow" in why
+    assert not ok and "tighter than the checked certificate" in why
 
 
 def test_cross_check_attacks_it_from_rest():

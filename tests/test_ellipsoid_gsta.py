@@ -10,7 +10,8 @@ from gainsynth.closed_loop import rhs
 from level_sets import on_level
 from gainsynth.families.base import Verdict
 from gainsynth.families.ellipsoid import EllipsoidFamily
-from gainsynth.families.ellipsoid_gsta import outer_constants, verify_gsta_data
+from gainsynth.families.ellipsoid_gsta import outer_constants
+from gainsynth.families.ellipsoid_registry import FORMS, recheck
 from gainsynth.gains import DisturbanceBound, Gains, PAPER_L
 
 CASES = [((30, 1, 0.5, 0), PAPER_L), ((10, 2, 5, 0), 1.0)]
@@ -136,9 +137,9 @@ def test_outer_argument_decay_by_finite_differences(res):
 def test_gsta_outer_premises_are_enforced():
     assert outer_constants(Fraction(1, 100), Fraction(1), Fraction(1), Fraction(1)) is None   # mu > k3/2
     assert outer_constants(Fraction(1, 100), Fraction(1), Fraction(1, 4), Fraction(1, 2)) is None  # tube
-    rep = verify_gsta_data({"k": (1, 1, 1, Fraction(1, 10)), "L": 1, "P": [[1, 0], [0, 1]], "alpha": 1,
+    rep = recheck(FORMS["gsta"], {"k": (1, 1, 1, Fraction(1, 10)), "L": 1, "P": [[1, 0], [0, 1]], "alpha": 1,
                             "sbar": 1, "outer": {"mu": Fraction(1, 4), "sL": 1}})
-    assert not rep["passed"]                                                                    # k4 > 0
+    assert not rep.passed                                                                       # k4 > 0
 
 
 @pytest.mark.slow

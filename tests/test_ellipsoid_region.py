@@ -13,7 +13,8 @@ from gainsynth.closed_loop import rhs
 from level_sets import on_level
 from gainsynth.families.base import Verdict
 from gainsynth.families.ellipsoid import EllipsoidFamily
-from gainsynth.families.ellipsoid_region import verify_region_data
+from gainsynth.families.schema import CertificateDataError
+from gainsynth.families.ellipsoid_registry import FORMS, recheck
 from gainsynth.gains import DisturbanceBound, Gains
 
 #: (gains, L, outer kind): k2 > 0 = k4 where the gsta form fails (energy outer argument), where it is
@@ -49,8 +50,8 @@ def test_certified_by_the_region_form_and_tighter_than_what_it_refines(res):
 def test_chain_and_lemma1_semantics(res):
     k, L, outer, r = res
     ex = r.certificate.exact
-    rep = verify_region_data(ex)
-    assert rep["passed"] and rep["links"] == len(ex["links"]) >= 1
+    rep = recheck(FORMS["region"], ex)
+    assert rep.passed and len(ex["links"]) >= 1
     assert not r.certificate.lemma1()["available"]           # no envelope outside the region
     # each region contains the previous set's ||S|| bound (physical, exact)
     sh = Fraction(ex["L"]) / Fraction(ex["k"][0])
@@ -121,12 +122,12 @@ def test_round_trip_and_tampering(res):
         if ex["outer"]["kind"] == "energy":
             ex["outer"]["mu"] = {"q": "1000"}
         else:
-            ex["outer"]["ex"]["k"][0] = {"q": str(Fraction(ex["outer"]["ex"]["k"][0]["q"]) * 2)}
+            ex["outer"]["ex"]["P"][0][0] = {"q": "-1"}        # the outer certificate fails its re-check
 
     def drop_multiplier(ex):
         lk = ex["links"][-1]
         lk["tau"][0] = {"q": "-1"}
-    def garbage_outer(ex):        # malformed data: unknown with a reason, never an internal error
+    def garbage_outer(ex):        # malformed data: refused naming the field (exit 2), never an internal error
         if ex["outer"]["kind"] == "energy":
             ex["outer"]["sL"] = "x"
         else:
@@ -134,8 +135,11 @@ def test_round_trip_and_tampering(res):
 
     def garbage_link(ex):
         ex["links"][-1]["P"] = [[1]]
-    for edit in (shrink_region, scale_P, no_links, swap_outer, drop_multiplier, garbage_outer, garbage_link):
+    for edit in (shrink_region, scale_P, swap_outer, drop_multiplier):
         assert bad(edit) is Verdict.UNKNOWN, edit.__name__
+    for edit, field in ((no_links, "links"), (garbage_outer, "outer"), (garbage_link, "P")):
+        with pytest.raises(CertificateDataError, match=field):
+            bad(edit)
     # claimed bounds tighter than P gives: refused
     b = copy.deepcopy(data)
     b["claimed"]["Z_norm"] *= 0.9
@@ -148,8 +152,8 @@ def test_energy_outer_argument_is_refused_for_k4_positive():
     r = EllipsoidFamily().certify(Gains(*k), DisturbanceBound(L=L, L_dot=None))
     ex = copy.deepcopy(r.certificate.exact)
     ex["outer"] = {"kind": "energy", "mu": Fraction(1, 100), "sL": Fraction(1)}
-    rep = verify_region_data(ex)
-    assert not rep["passed"] and "energy outer argument" in rep["failures"][0]
+    rep = recheck(FORMS["region"], ex)
+    assert not rep.passed and "energy outer argument" in rep.failures[0]
 
 
 def test_cross_check_cannot_beat_a_region_certificate():

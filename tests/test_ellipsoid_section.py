@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from gainsynth.families.ellipsoid import EllipsoidFamily
-from gainsynth.families.ellipsoid_exact import bounds_from_P, section_cascade
+from gainsynth.families.ellipsoid_bounds import section_cascade
+from gainsynth.families.ellipsoid_registry import FORMS
 from gainsynth.gains import DisturbanceBound, Gains
 
 
@@ -32,18 +33,18 @@ def cert(request):
 
 def test_section_bound_is_used_and_beats_the_plain_cascade(cert):
     k, L, c = cert
-    b = bounds_from_P(c.exact, c.exact["k"], c.exact["L"])
-    assert b["S_section"] < b["S_cascade_plain"]
-    assert c.S_norm == pytest.approx(min(b["S_direct"], b["S_section"], b["S_energy"]))
+    b = FORMS[c.form].bounds(c.exact)
+    assert b.extra["S_section"] < b.extra["S_cascade_plain"]
+    assert c.S_norm == pytest.approx(min(b.S_direct, b.extra["S_section"], b.extra["S_energy"]))
 
 
 def test_above_the_section_bound_r_decreases_on_the_whole_section(cert):
     """Independent check: at every s above s* (fine grid, exact section), -k1 s - k2 s^2 + a_max + L < 0."""
     k, L, c = cert
-    b = bounds_from_P(c.exact, c.exact["k"], c.exact["L"])
+    b = FORMS[c.form].bounds(c.exact)
     P = c.P
-    s_star = math.sqrt(b["S_section"])
-    s_hi = math.sqrt(min(b["S_direct"], b["S_cascade_plain"]))
+    s_star = math.sqrt(b.extra["S_section"])
+    s_hi = math.sqrt(min(b.S_direct, b.extra["S_cascade_plain"]))
     for s in np.linspace(s_star, s_hi, 4000):
         a = _a_max(P, s)
         if a is not None:
@@ -53,8 +54,8 @@ def test_above_the_section_bound_r_decreases_on_the_whole_section(cert):
 def test_section_bound_is_not_far_below_the_true_section_root(cert):
     """The cells do not give away much: the exact h(s) is >= 0 somewhere just below s*."""
     k, L, c = cert
-    b = bounds_from_P(c.exact, c.exact["k"], c.exact["L"])
-    s_star = math.sqrt(b["S_section"])
+    b = FORMS[c.form].bounds(c.exact)
+    s_star = math.sqrt(b.extra["S_section"])
     below = [s for s in np.linspace(0, s_star, 2000)
              if (a := _a_max(c.P, s)) is not None and -k[0] * s - k[1] * s * s + a + L >= 0]
     assert below and max(below) > 0.9 * s_star

@@ -124,11 +124,12 @@ def test_zero_pivot_with_nonzero_column_fails_and_zero_block_passes():
 
 # ------------------------------------------------------------------ GMP rationals in the re-check
 def test_gmp_rationals_rebuild_the_same_blocks_and_verdicts():
-    """verify_core_data converts the certificate's Fractions to gmpy2 mpq: the blocks it rebuilds
+    """The whole-space re-check converts the certificate's Fractions to gmpy2 mpq: the blocks it rebuilds
     are entry for entry the Fraction ones, and so are the verdicts (also for a broken certificate)."""
     from gainsynth._rational import fast_rationals, mpq
     from gainsynth.families import ellipsoid_exact as X
     from gainsynth.families.ellipsoid import EllipsoidFamily
+    from gainsynth.families.ellipsoid_registry import FORMS, recheck
     from gainsynth.gains import DisturbanceBound, Gains
 
     for k in [(30, 1, 0.5, 0.001), (14, 1, 5, 0.001), (10, 0, 1, 0)]:
@@ -140,9 +141,10 @@ def test_gmp_rationals_rebuild_the_same_blocks_and_verdicts():
         assert isinstance(bm["weighted"][0][0, 0], type(mpq(1)))
         for name in bq:
             assert (bq[name][0] == bm[name][0]).all(), name
-        assert X.verify_core_data(ex)["passed"]
+        form = FORMS[ex["form"]]
+        assert recheck(form, ex).passed
         broken = dict(ex, alpha1=ex["alpha1"] * 40)            # far too fast a decay claimed
-        assert not X.verify_core_data(broken)["passed"]
+        assert not recheck(form, broken).passed
 
 
 def test_exact_checks_refuse_rounded_numbers():

@@ -1,8 +1,10 @@
 """Bounds read off a verified ellipsoid certificate's exact P (theory.md (Part II) §II.4).
 
 Direct bounds over {V <= 1}, the cascade bound, the section bound and the energy cascade on
-||S||; the gsta form has its own direct and cascade bounds (``ellipsoid_gsta.gsta_bounds``), the
-energy cascade applies to it too.  Float arithmetic on exact data, rounded outwards.
+||S|| of the whole-space forms and region links; the gsta form has its own direct and cascade
+bounds (``ellipsoid_gsta``), the energy cascade (:func:`with_energy`) applies to it too.  Each form
+calls what applies to it (``EllipsoidForm.bounds``): nothing here reads which form a file claims.
+Float arithmetic on exact data, rounded outwards.
 """
 from __future__ import annotations
 
@@ -10,27 +12,22 @@ import math
 from fractions import Fraction
 
 from gainsynth.families.ellipsoid_energy_cascade import energy_cascade
+from gainsynth.families.ellipsoid_form import Bounds
 
-__all__ = ["bounds_from_P", "section_cascade", "SECTION_CELLS"]
+__all__ = ["whole_space_bounds", "with_energy", "section_cascade", "SECTION_CELLS"]
 
 
-def bounds_from_P(ex: dict, k, Lq: Fraction) -> dict:
-    """Bounds read off the exact P (theory.md §II.4).
+def whole_space_bounds(P, k, Lq: Fraction, two_state: bool = False) -> Bounds:
+    """Bounds read off the exact P of a verified whole-space certificate or region link (theory.md §II.4).
 
     ||Z|| <= sqrt((P^-1)_33); ||S|| <= (P^-1)_11 (from s^2 = ||S||) and, in the 3-state form,
     ||S|| <= sqrt((P^-1)_22) (from zeta_2 = S): the smaller is the direct bound.  For the 2-state
-    form (zero s^2 row/column) the inverse is that of the 2x2 block on (s, a).  Cascade:
-    k1 r^(1/2) + k2 r = Zmax + L; section (:func:`section_cascade`); energy cascade
+    form (``two_state``: zero s^2 row/column, the pattern's, never the file's) the inverse is that of
+    the 2x2 block on (s, a).  Cascade: k1 r^(1/2) + k2 r = Zmax + L; section
+    (:func:`section_cascade`); energy cascade
     (:func:`~gainsynth.families.ellipsoid_energy_cascade.energy_cascade`).  The ultimate bound
     ``S_cascade`` is the smallest of the three, ``S`` the smaller of it and the direct bound."""
-    if ex.get("form") == "gsta":
-        from gainsynth.families.ellipsoid_gsta import gsta_bounds
-        return _with_energy(gsta_bounds(ex, k, Lq), k, Lq)
-    if ex.get("form") == "region":
-        # every link's set is invariant and attracting; the chain ends with its tightest link
-        return bounds_from_P(ex["links"][-1], k, Lq)
-    P = ex["P"]
-    if P[1][1] == 0 and P[0][1] == 0 and P[1][2] == 0:
+    if two_state:
         a, b, d = P[0][0], P[0][2], P[2][2]
         det = a * d - b * b
         inv11, inv33, inv22 = d / det, a / det, None
@@ -53,21 +50,22 @@ def bounds_from_P(ex: dict, k, Lq: Fraction) -> dict:
                             math.sqrt(min(float(inv11), S_casc)))
     S_ult = min(S_casc, S_sec)
     kind = "direct" if S_direct <= S_ult else ("cascade" if S_casc <= S_sec else "section")
-    return _with_energy({"Z": Z, "S": min(S_direct, S_ult), "kind": kind, "S_direct": S_direct,
-                         "S_cascade": S_ult, "S_cascade_plain": S_casc, "S_section": S_sec}, k, Lq)
+    return with_energy(Bounds(min(S_direct, S_ult), Z, kind, S_direct, S_ult,
+                              {"S_cascade_plain": S_casc, "S_section": S_sec}), k, Lq)
 
 
-def _with_energy(b: dict, k, Lq: Fraction) -> dict:
+def with_energy(b: Bounds, k, Lq: Fraction) -> Bounds:
     """``b`` with the energy cascade from its ||Z|| bound (kind ``energy-cascade`` when it is the
     smallest ||S|| bound)."""
     k1, k2, k3, k4 = (float(v) for v in k)
-    S_en = energy_cascade(k1, k2, k3, k4, float(Lq), b["Z"])
-    out = dict(b, S_energy=S_en)
-    if S_en < b["S_cascade"]:
-        out["S_cascade"] = S_en
-        if S_en < b["S"]:
-            out["S"], out["kind"] = S_en, "energy-cascade"
-    return out
+    S_en = energy_cascade(k1, k2, k3, k4, float(Lq), b.Z)
+    extra = dict(b.extra, S_energy=S_en)
+    S, kind, S_casc = b.S, b.kind, b.S_cascade
+    if S_en < S_casc:
+        S_casc = S_en
+        if S_en < S:
+            S, kind = S_en, "energy-cascade"
+    return Bounds(S, b.Z, kind, b.S_direct, S_casc, extra)
 
 
 #: Cells of the section argument (uniform in s), then of the one cell refined.

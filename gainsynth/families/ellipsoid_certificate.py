@@ -1,7 +1,9 @@
 """The verified ellipsoid certificate in physical units (what ``certify`` hands back).
 
 Floats for use (V, bounds, Lemma 1 data, the cross-check's bounds); the exact rational data it
-was verified from sit in ``exact`` (``ellipsoid_exact``).
+was verified from sit in ``exact``.  Each form builds its certificate (``EllipsoidForm.certificate``)
+and says through the fields below what differs (which P bounds V from below, whether the decay holds
+only after an outer phase, whether the simulator may attack P); nothing here asks which form it is.
 """
 from __future__ import annotations
 
@@ -11,10 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from gainsynth.families.ellipsoid_exact import Normalisation, bounds_from_P
 from gainsynth.lemma1 import ellipsoid_entry_time
 
-__all__ = ["EllipsoidCertificate", "certificate_from_exact"]
+__all__ = ["EllipsoidCertificate", "certificate_from_P_data"]
 
 
 @dataclass
@@ -38,14 +39,20 @@ class EllipsoidCertificate:
     exact: dict = field(default_factory=dict, repr=False)
     #: gsta form: P of V = [phi(S); Z]' (P2 (x) I3) [phi(S); Z], phi(S) = (||S||^-1/2 + k2/k1) S.
     P2: np.ndarray | None = None
+    #: The P whose eigenvalues bound V (P on the coordinates the form uses: (s, a) for the 2-state
+    #: form, P2 for gsta); None means P itself.
+    P_reduced: np.ndarray | None = None
+    #: Forms whose decay holds only once an outer phase has brought the state into their region
+    #: (gsta, region): why no Lemma 1 envelope or entry time from t = 0 is claimed.  None: global.
+    outer_phase_note: str | None = None
+    #: The simulator may attack P itself (False for gsta's rank-2 P: its bounds are attacked).
+    attack_P: bool = True
+    #: The decay V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1) is certified where ||S|| <= this
+    #: (physical; inf for the whole-space forms, the LMI region for gsta and region).
+    decay_region_S: float = math.inf
 
     def _P_reduced(self) -> np.ndarray:
-        """P on the coordinates the form uses ((s, a) for the 2-state form)."""
-        if self.form == "2-state":
-            return self.P[np.ix_((0, 2), (0, 2))]
-        if self.form == "gsta" and self.P2 is not None:
-            return self.P2          # V >= lam_min(P2)(||phi||^2 + ||Z||^2) >= lam_min ||S||
-        return self.P
+        return self.P if self.P_reduced is None else self.P_reduced
 
     @property
     def lam_min(self) -> float:
@@ -71,8 +78,8 @@ class EllipsoidCertificate:
         # bound, which is ultimate (valid once ||S|| is below it): the simulator checks each
         # with its own meaning.
         # The 2-state form's P has a zero s^2 row/column; V stays positive definite in (S, Z).
-        if self.form == "gsta":
-            # P here has rank 2 (V is positive definite in (S, Z) through phi, but the simulator's
+        if not self.attack_P:
+            # e.g. gsta: P has rank 2 (V is positive definite in (S, Z) through phi, but the simulator's
             # validate_P wants P > 0 or the 2-state pattern): the steady-window bounds are attacked.
             return {"L": self.L, "S_norm": self.S_norm, "Z_norm": self.Z_norm}
         out = {"L": self.L, "S_norm": self.S_direct, "Z_norm": self.Z_norm,
@@ -92,16 +99,8 @@ class EllipsoidCertificate:
         """Lemma 1 data.  With alpha2 > 0: V' + gamma V <= beta outside {V <= 1}, gamma = beta =
         alpha2.  With alpha2 = 0 (energy / 2-state forms) gamma = beta = 0: the exponential
         estimate (57)/(59) is not available; the r^(-1/2) weight gives a finite entry time."""
-        if self.form == "region":
-            return {"gamma": 0.0, "beta": 0.0, "available": False,
-                    "note": ("region form: V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1) holds on ||S|| <= sbar^2, "
-                             "which every trajectory enters and keeps after a first phase (the outer argument, "
-                             "theory.md II.9); no envelope or entry time from t = 0 is claimed.")}
-        if self.form == "gsta":
-            return {"gamma": 0.0, "beta": 0.0, "available": False,
-                    "note": ("gsta form: V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1) holds on the LMI region "
-                             "||S|| <= r_region, which every trajectory enters and keeps after a first phase "
-                             "(theory.md II.8); no envelope from t = 0 is claimed.")}
+        if self.outer_phase_note is not None:
+            return {"gamma": 0.0, "beta": 0.0, "available": False, "note": self.outer_phase_note}
         base: dict[str, Any] = {"gamma": self.alpha2, "beta": self.alpha2, "alpha1": self.lam_min,
                 "alpha2": self.lam_max, "available": self.alpha2 > 0}
         if self.alpha2 > 0:
@@ -125,25 +124,13 @@ class EllipsoidCertificate:
         return (2 / c) * ((w0 - wm) + 0.5 * math.log((w0 - 1) * (wm + 1) / ((w0 + 1) * (wm - 1))))
 
 
-def certificate_from_exact(nz: Normalisation, ex: dict) -> EllipsoidCertificate:
-    """The float certificate of exact, already verified data ``ex`` (bounds re-derived from P)."""
-    b = bounds_from_P(ex, nz.k, nz.L)
-
+def certificate_from_P_data(lx: dict, b, ex: dict, form: str, **kw: Any) -> EllipsoidCertificate:
+    """The float certificate of verified 3x3-P data ``lx`` (a whole-space certificate, or a region's
+    last link) with bounds ``b`` (``ellipsoid_form.Bounds``); ``ex`` is kept as the exact data."""
     def f(M):
         return np.array([[float(v) for v in r] for r in M])
-    if ex.get("form") == "gsta":
-        from gainsynth.families.ellipsoid_gsta import physical_P3
-        k1, k2, L = float(nz.k[0]), float(nz.k[1]), float(nz.L)
-        D = np.diag([k1 / L, 1 / L])
-        return EllipsoidCertificate(P=physical_P3(ex["P"], k1, k2, L), alpha1=float(ex["alpha1"]),
-                                    alpha2=float(ex["alpha2"]), S_norm=b["S"], Z_norm=b["Z"], L=L,
-                                    S_bound_kind=b["kind"], S_direct=b["S_direct"], S_cascade=b["S_cascade"],
-                                    gains=tuple(float(x) for x in nz.k), exact=ex, form="gsta",
-                                    P2=D @ f(ex["P"]) @ D)
-    lx = ex["links"][-1] if ex.get("form") == "region" else ex     # region: V is its last link's
     return EllipsoidCertificate(P=f(lx["P"]), alpha1=float(lx["alpha1"]), alpha2=float(lx["alpha2"]),
-                                S_norm=b["S"], Z_norm=b["Z"], L=float(nz.L), S_bound_kind=b["kind"],
-                                S_direct=b["S_direct"], S_cascade=b["S_cascade"],
+                                S_norm=b.S, Z_norm=b.Z, L=float(lx["L"]), S_bound_kind=b.kind,
+                                S_direct=b.S_direct, S_cascade=b.S_cascade,
                                 tau=tuple(float(t) for t in lx["tau"]), N1=f(lx["N1"]), N2=f(lx["N2"]),
-                                gains=tuple(float(x) for x in nz.k), exact=ex,
-                                form=ex.get("form", "3-state"))
+                                gains=tuple(float(x) for x in lx["k"]), exact=ex, form=form, **kw)

@@ -39,26 +39,31 @@ C_MAX = 1e4
 N_THETA = 5
 #: names of the blocks in the order they appear as PSD cones
 BLOCKS = ("weighted", "unweighted", "perp_weighted", "perp_unweighted")
-#: forms whose conic data is affine in theta (no equality rows): solved on the fast path
-AFFINE_FORMS = ("3-state",)
 #: index pairs of the upper triangle of Pt in the variable vector
 P_IDX = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
 
 @dataclass(frozen=True)
-class Form:
-    """Which certificate structure the SDP encodes.
+class ZeroPattern:
+    """Which structure of P and of the blocks the SDP encodes (one per whole-space form and gain pattern).
 
-    ``name``: "3-state" (alpha2 >= 0 free, no structural zeros) or "energy"
-    (alpha2 = 0, p23 = 0, p22 = kappa4 p33; with kappa4 = 0 this is the 2-state
-    Moreno-Osorio form with zero s^2 row/column of P).
+    ``name``: the form it belongs to ("3-state": alpha2 >= 0 free, no structural zeros; "energy":
+    alpha2 = 0, p23 = 0, p22 = kappa4 p33; "2-state": the Moreno-Osorio form with zero s^2
+    row/column of P).
     ``zero``: block name -> indices of rows that must vanish identically.
     ``p_zero``: indices of P's rows that are zero (2-state: (1,)).
+    ``structured_P``: p23 = 0 and p22 = kappa4 p33 are imposed (equality rows; alpha2 = 0).
+    ``alpha2``: the search explores alpha2 > 0.
+    ``affine``: the conic data is affine in theta (no equality rows): solved on the fast path.  A
+    pattern added later takes the general path unless it says so.
     """
 
     name: str
     zero: tuple = ()          # ((block, (i, ...)), ...)
     p_zero: tuple = ()
+    structured_P: bool = False
+    alpha2: bool = False
+    affine: bool = False
 
     def zero_rows(self, block: str) -> tuple:
         return dict(self.zero).get(block, ())
@@ -68,7 +73,7 @@ class Form:
         return (self.name, self.zero, self.p_zero)
 
 
-def form_for(kind: str, kappa2_zero: bool, kappa4_zero: bool) -> Form:
+def form_for(kind: str, kappa2_zero: bool, kappa4_zero: bool) -> ZeroPattern:
     """The structure of ``kind`` for the gain pattern (which of kappa2, kappa4 vanish).
 
     Derivation: ``theory.md (Part II)`` §2b.  Indices of x = (1, s, s^2, a, b, s b).
@@ -81,19 +86,30 @@ def form_for(kind: str, kappa2_zero: bool, kappa4_zero: bool) -> Form:
       is identically zero, hence so is the weighted s^2 row (its s^4 diagonal could only be
       fed by an unweighted s^3 term).
     """
-    if kind == "3-state":
-        return Form("3-state")
-    if kind == "energy":
-        if kappa4_zero:
-            raise ValueError("the energy form needs kappa4 > 0 (use 2-state or 3-state)")
-        zu = (2, 3) if kappa2_zero else (3,)
-        return Form("energy", (("unweighted", zu), ("perp_unweighted", (0,))), ())
-    if kind == "2-state":
-        if not (kappa2_zero and kappa4_zero):
-            raise ValueError("the 2-state form needs kappa2 = kappa4 = 0")
-        return Form("2-state", (("weighted", (2,)), ("unweighted", (0, 1, 2, 3, 4, 5)),
-                                ("perp_unweighted", (0, 1))), (1,))
-    raise ValueError(kind)
+    try:
+        build = _PATTERNS[kind]
+    except KeyError:
+        raise ValueError(f"no zero pattern for the form {kind!r}") from None
+    return build(kappa2_zero, kappa4_zero)
+
+
+def _energy(kappa2_zero: bool, kappa4_zero: bool) -> ZeroPattern:
+    if kappa4_zero:
+        raise ValueError("the energy form needs kappa4 > 0 (use 2-state or 3-state)")
+    zu = (2, 3) if kappa2_zero else (3,)
+    return ZeroPattern("energy", (("unweighted", zu), ("perp_unweighted", (0,))), (), structured_P=True)
+
+
+def _two_state(kappa2_zero: bool, kappa4_zero: bool) -> ZeroPattern:
+    if not (kappa2_zero and kappa4_zero):
+        raise ValueError("the 2-state form needs kappa2 = kappa4 = 0")
+    return ZeroPattern("2-state", (("weighted", (2,)), ("unweighted", (0, 1, 2, 3, 4, 5)),
+                                   ("perp_unweighted", (0, 1))), (1,), structured_P=True)
+
+
+#: The zero pattern of each whole-space form, by the form's name.
+_PATTERNS = {"3-state": lambda k2z, k4z: ZeroPattern("3-state", alpha2=True, affine=True),
+             "energy": _energy, "2-state": _two_state}
 
 
 def finish_solve(counter, layout, sol, status: str, dt: float, fixed: int, val: float) -> tuple:
@@ -120,7 +136,7 @@ def finish_solve(counter, layout, sol, status: str, dt: float, fixed: int, val: 
 class ConicEllipsoidSDP:
     """Compiled conic data for one (d2 scaling, structural form, Z/S level index)."""
 
-    def __init__(self, dz: tuple, form: Form, which: int = 2):
+    def __init__(self, dz: tuple, form: ZeroPattern, which: int = 2):
         self.basis = multiplier_basis(X_EXPS_ELLIPSOID)
         self.nb = len(self.basis)
         self.dz = tuple(float(x) for x in dz)
@@ -267,7 +283,7 @@ class ConicEllipsoidSDP:
             rows.append(G[:, i, j])
             rhs.append(-C[i, j])
         k4 = theta[2]
-        if self.form.name in ("energy", "2-state"):
+        if self.form.structured_P:
             dz = self.dz
             a = np.zeros(self.nv)
             a[self.i_P + 4] = 1.0  # p23 = 0
@@ -297,7 +313,7 @@ class ConicEllipsoidSDP:
         import clarabel
         A_rows, b_rows, cones = [], [], []
         coeffs = {n: self._block_coeffs(n, theta) for n in BLOCKS}
-        if self.eq_entries or self.form.name in ("energy", "2-state"):
+        if self.eq_entries or self.form.structured_P:
             Aeq, beq = self.equality_rows(theta, coeffs)
             if Aeq.shape[0]:
                 A_rows.append(Aeq)
@@ -425,7 +441,7 @@ class ConicEllipsoidSDP:
         # Only the form known to have no equality rows: a form added later (with rows of its
         # own in equality_rows) takes the general path until it is listed here.
         fast = (weights is None and bscale is None and not self.eq_entries
-                and self.form.name in AFFINE_FORMS)
+                and self.form.affine)
         if fast:
             q, fixed, val = self._objective(lam_fixed, level)
             A, b, cones, col = self._fast_data(theta, fixed, val, with_column=True)

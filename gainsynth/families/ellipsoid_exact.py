@@ -1,11 +1,8 @@
 """Exact half of the ``ellipsoid`` family: units, projection, re-check, bounds, JSON.
 
-Nothing here imports a solver.  Given rational certificate data (``ex``: gains, L, alpha's,
-P, tau, N1, N2, scalings) :func:`verify_core_data` rebuilds every block of
-``docs/theory.md (Part II)`` §2 with ``+ - * /`` only and checks it in float (eigenvalues,
-relative margin) and exactly (LDL^T over Q), proves the multiplier identity and the declared
-zero rows; :func:`bounds_from_P` re-derives the bounds from P (``ellipsoid_verify`` does both for
-every form and for stored certificate files, ``gainsynth verify``).
+Nothing here imports a solver.  :func:`rebuild_check_blocks` rebuilds every block of
+``docs/theory.md (Part II)`` §2 from rational certificate data with ``+ - * /`` only (the
+whole-space forms and region links check them: ``ellipsoid_whole_space``, ``ellipsoid_region``).
 
 The search side (``ellipsoid_search``) produces float candidates; :func:`exact_data` rounds
 one to rationals, projects it onto its form's identities (:func:`project_structure`) and maps
@@ -20,17 +17,14 @@ from fractions import Fraction
 import numpy as np
 
 from gainsynth import verify as V
-from gainsynth._rational import fast_rationals
-from gainsynth.families.ellipsoid_conic import Form
+from gainsynth.families.ellipsoid_conic import ZeroPattern
 from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
-                                              multiplier_basis, multiplier_residual, to_array)
+                                              multiplier_basis, to_array)
 from gainsynth.gains import Gains
-from gainsynth.families.ellipsoid_bounds import bounds_from_P, section_cascade
 
 __all__ = ["L_INFLATE", "S0", "FLOAT_REL_MARGIN", "EXACT_MARGIN", "MAX_DEN", "Normalisation",
            "project_structure", "physical_from_normalised", "build_check_blocks", "rebuild_check_blocks",
-           "verify_core_data",
-           "bounds_from_P", "section_cascade", "exact_data", "d2_candidates",
+           "exact_data", "d2_candidates", "D2_LATTICE",
            "to_jsonable", "from_jsonable"]
 
 #: L is inflated by this factor before use (covers the rounding of a float L such as 0.35*sqrt(3)).
@@ -125,7 +119,7 @@ def project_structure(nz, form, Pt, c, tau, a1q, a2q):
     tau = list(tau)
     Pt[1][2] = Pt[2][1] = Fraction(0)
     Pt[1][1] = kap[3] * (dz[1] / dz[2]) ** 2 * Pt[2][2]
-    if form.name == "2-state":
+    if 1 in form.p_zero:
         Pt[0][1] = Pt[1][0] = Fraction(0)
         Pt[1][1] = Fraction(0)
         tau[1] = tau[3] = Fraction(0)
@@ -226,25 +220,6 @@ def build_check_blocks(k, L2, alpha1, alpha2, P, tau, N1, N2, x_scale, fw, fu, P
     return out
 
 
-def _reduce(blocks: dict, zero: dict) -> tuple:
-    """Split off the rows a form declares identically zero: (reduced blocks, zero-row entries).
-
-    A symmetric M with rows R exactly zero is <= 0 iff its principal submatrix on the other rows
-    is; the caller proves the zero rows exactly and checks the rest with a margin."""
-    out, zeros = {}, {}
-    for name, (M, sense) in blocks.items():
-        R = tuple(zero.get(name, ()))
-        if not R:
-            out[name] = (M, sense)
-            continue
-        n = M.shape[0]
-        keep = [i for i in range(n) if i not in R]
-        zeros[name] = [M[i, j] for i in R for j in range(n)] + [M[j, i] for i in R for j in range(n)]
-        if keep:
-            out[name] = (M[np.ix_(keep, keep)], sense)
-    return out, zeros
-
-
 def rebuild_check_blocks(ex: dict) -> tuple:
     """``(exact blocks, float blocks, exact tau block)`` of certificate data ``ex`` (3-state layout:
     k, L, alpha's, P, tau, N1, N2, x_scale, fw, fu, P_scale): the same builder
@@ -263,62 +238,14 @@ def rebuild_check_blocks(ex: dict) -> tuple:
     return blocks_q, blocks_f, blocks_q.pop("tau")
 
 
-def verify_core_data(ex: dict) -> dict:
-    """Float + exact re-check of exact (Fraction) certificate data of the global forms (3-state,
-    energy, 2-state; ``ellipsoid_verify.verify_exact_data`` dispatches every form).  Returns a
-    report dict.
-
-    ``ex["zero_rows"]`` (block -> row indices, optional) lists rows the certificate's form makes
-    identically zero: they are proved to be exactly zero, and the margin checks run on the rest.
-    """
-    if ex.get("form", "3-state") not in ("3-state", "energy", "2-state"):
-        return {"passed": False, "failures": [f"not a global-form certificate ({ex.get('form')!r})"]}
-    ex = fast_rationals(ex)               # exact either way; GMP rationals are several times faster
-    zero = {n: tuple(v) for n, v in (ex.get("zero_rows") or {}).items()}
-    if ex.get("P_zero_rows"):
-        zero["P"] = tuple(ex["P_zero_rows"])
-    blocks_q, blocks_f, tau_q = rebuild_check_blocks(ex)
-    red_f, zeros_f = _reduce(blocks_f, zero)
-    red_q, zeros_q = _reduce(blocks_q, zero)
-    fc = V.float_check(red_f, FLOAT_REL_MARGIN)
-    xc = V.exact_check(red_q, EXACT_MARGIN)
-    tc = V.exact_check({"tau": tau_q}, Fraction(0))
-    zero_ok = all(v == 0 for vals in zeros_q.values() for v in vals)
-    # the float rebuild of an exactly-zero row is zero up to rounding
-    zero_f_ok = all(abs(float(v)) <= 1e-9 * max(1.0, _fnorm(blocks_f[n][0]))
-                    for n, vals in zeros_f.items() for v in vals)
-    res = multiplier_residual(ex["N1"], ex["N2"], X_EXPS_ELLIPSOID)
-    ident = all(v == 0 for v in res.values())
-    a_ok = ex["alpha1"] > 0 and ex["alpha2"] >= 0
-    passed = fc.passed and xc.passed and tc.passed and ident and a_ok and zero_ok and zero_f_ok
-    fails = fc.failures() + xc.failures + tc.failures
-    if not zero_ok:
-        fails.append("a row declared identically zero is not exactly zero")
-    if not zero_f_ok:
-        fails.append("a row declared identically zero is not zero in the float rebuild")
-    if not ident:
-        fails.append("multiplier identity r^-1/2 x'N1x + x'N2x == 0 does not hold exactly")
-    if not a_ok:
-        fails.append("alpha1 > 0 and alpha2 >= 0 required")
-    return {"passed": passed, "float": fc, "exact": xc, "identity": ident, "failures": fails,
-            "zero_rows": {n: list(v) for n, v in zero.items()}, "zero_rows_exact": zero_ok,
-            "float_margin": FLOAT_REL_MARGIN, "exact_margin": EXACT_MARGIN,
-            "min_float_slack": min(-b.extreme_eig if b.sense == "<=0" else b.extreme_eig
-                                   for b in fc.blocks)}
-
-
-def _fnorm(M) -> float:
-    return float(np.max(np.abs(np.asarray(M, dtype=float)))) if np.size(M) else 0.0
-
-
-def exact_data(nz: Normalisation, form: Form, vals: dict, a1: float, a2: float) -> dict | None:
+def exact_data(nz: Normalisation, form: ZeroPattern, vals: dict, a1: float, a2: float) -> dict | None:
     """Round a float solver point to rationals and map it exactly to physical certificate data.
 
     Parameters
     ----------
     nz : Normalisation
         Exact units of the gain set.
-    form : Form
+    form : ZeroPattern
         The structure solved for; non-3-state forms are projected onto their identities.
     vals : dict
         Solver values (``Pt``, ``c``, ``tau``) in normalised, solver-scaled units.
@@ -335,8 +262,8 @@ def exact_data(nz: Normalisation, form: Form, vals: dict, a1: float, a2: float) 
     c = [Fraction(float(v)).limit_denominator(MAX_DEN) for v in vals["c"]]
     tau = [max(Fraction(0), Fraction(float(v)).limit_denominator(MAX_DEN)) for v in vals["tau"]]
     a1q = Fraction(a1).limit_denominator(MAX_DEN)
-    a2q = Fraction(a2).limit_denominator(MAX_DEN) if form.name == "3-state" else Fraction(0)
-    if form.name != "3-state":
+    a2q = Fraction(a2).limit_denominator(MAX_DEN) if not form.structured_P else Fraction(0)
+    if form.structured_P:
         Pt, c, tau = project_structure(nz, form, Pt, c, tau, a1q, a2q)
         if Pt is None:
             return None

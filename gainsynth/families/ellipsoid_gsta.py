@@ -17,16 +17,21 @@ Everything the verdict rests on is rebuilt here from the gains and L in exact ar
 from __future__ import annotations
 
 import math
+import time
 from fractions import Fraction
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from gainsynth import verify as V
+from gainsynth.families.ellipsoid_bounds import with_energy
+from gainsynth.families.ellipsoid_certificate import EllipsoidCertificate
+from gainsynth.families.ellipsoid_form import Bounds, CheckReport, SearchLog
+from gainsynth.families.schema import Schema
 
 __all__ = ["kappa_at", "outer_constants", "best_outer", "blocks", "solve_inner", "verify_gsta",
            "gsta_bounds", "physical_P3", "normalised_kappa", "region", "search_gsta", "exact_gsta",
-           "verify_gsta_data"]
+           "GstaForm", "GSTA"]
 
 #: Margin of the exact check on the (normalised) blocks and the float check's relative margin.
 EXACT_MARGIN = Fraction(1, 10**10)
@@ -328,38 +333,112 @@ def exact_gsta(k, Lq: Fraction, reg: dict, alpha: float, P: np.ndarray) -> dict:
             "alpha1": aq * kq[0] / 2, "alpha2": aq * kq[1], "tau": []}
 
 
-def _verify_curve(ex: dict) -> dict:
-    """The curve variant (theory.md §II.8b): exact curve checks plus P > 0 of both P (float and exact)."""
-    from gainsynth.families.ellipsoid_gsta2 import verify_curve_data
-    try:
-        rep = verify_curve_data(ex)
-        Ps = {n: np.array([[Fraction(v) for v in r] for r in ex[n]["P"]], dtype=object) for n in ("inner", "outer")}
-    except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError) as exc:
-        return {"passed": False, "failures": [f"malformed gsta curve data ({exc})"]}
-    bq: dict[str, Any] = {f"P_{n}": (M, ">=0") for n, M in Ps.items()}
-    bf: dict[str, Any] = {n: (np.array(M, dtype=float), s) for n, (M, s) in bq.items()}
-    fc, xc = V.float_check(bf, FLOAT_REL_MARGIN), V.exact_check(bq, EXACT_MARGIN)
-    fails = rep["failures"] + fc.failures() + xc.failures
-    return {"passed": not fails, "failures": fails, "float": fc, "exact": xc,
-            "min_float_slack": min(b.extreme_eig for b in fc.blocks)}
+#: What a gsta certificate stores: its free variables (normalised units).
+GSTA_FREE = ("P", "alpha", "sbar", "outer")
+#: Fields older files also stored; re-derived, and refused when they differ.
+GSTA_DERIVED = ("form", "k", "L", "kappa", "alpha1", "alpha2", "tau")
 
 
-def verify_gsta_data(ex: dict) -> dict:
-    """:func:`verify_gsta` on stored data, with kappa re-derived from the gains and L (never trusted)."""
-    try:
-        kap = normalised_kappa(ex["k"], Fraction(ex["L"]))
-    except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
-        return {"passed": False, "failures": [f"malformed gsta data ({exc})"]}
-    if ex.get("variant") == "curve":
-        rep = _verify_curve(dict(ex, kappa=kap))
-    else:
-        rep = verify_gsta(dict(ex, kappa=kap))
-    a = Fraction(ex.get("alpha", 0))
-    if rep["passed"] and (Fraction(ex.get("alpha1", -1)) != a * Fraction(ex["k"][0]) / 2
-                          or Fraction(ex.get("alpha2", -1)) != a * Fraction(ex["k"][1])):
-        rep["passed"] = False
-        rep["failures"].append("alpha1, alpha2 do not follow from the normalised alpha")
-    rep.setdefault("identity", True)
-    rep.setdefault("zero_rows", {})
-    rep.setdefault("zero_rows_exact", True)
-    return rep
+class GstaForm:
+    """The generalized-STA form for k2 > 0 = k4 (theory.md §II.8): V = [phi(S); Z]'(P (x) I3)[phi(S); Z]."""
+
+    name: ClassVar[str] = "gsta"
+    opt_in: ClassVar[bool] = False
+    may_be_outer: ClassVar[bool] = True
+    exact_margin: ClassVar[Fraction] = EXACT_MARGIN
+    float_margin: ClassVar[float] = FLOAT_REL_MARGIN
+    #: The curve variant's extra fields (``GstaCurveForm``).
+    extra_free: ClassVar[tuple[str, ...]] = ()
+    #: A gain set and L this form certifies.
+    example: ClassVar[tuple] = ((10, 2, 5, 0), 1.0)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+    def applies(self, kappa: tuple) -> bool:
+        """k2 > 0 = k4 (normalised kappa2 > 0, kappa4 = 0)."""
+        return kappa[1] > 0 and kappa[3] == 0
+
+    def rebuild(self, stored: dict, k: tuple, Lq: Fraction) -> dict:
+        st = Schema(stored, f"ellipsoid ({self.name})", GSTA_FREE + self.extra_free, GSTA_DERIVED + ("variant",))
+        kappa = normalised_kappa(k, Lq)
+        alpha = st.rational("alpha")
+        derived = {"form": "gsta", "k": list(k), "L": Lq, "kappa": list(kappa), "alpha1": alpha * k[0] / 2,
+                   "alpha2": alpha * k[1], "tau": []}
+        for key, value in derived.items():
+            st.same(key, value)
+        outer = Schema(st.raw("outer"), f"ellipsoid ({self.name}).outer", ("mu", "sL"))
+        ex = dict(derived, form=self.name, P=st.matrix("P", 2), alpha=alpha, sbar=st.rational("sbar"),
+                  outer={"mu": outer.rational("mu"), "sL": outer.rational("sL")})
+        return self._rebuild_extra(st, ex)
+
+    def _rebuild_extra(self, st: Schema, ex: dict) -> dict:
+        return ex
+
+    def free_variables(self, ex: dict) -> dict:
+        return {key: ex[key] for key in GSTA_FREE + self.extra_free}
+
+    def verify(self, ex: dict) -> CheckReport:
+        rep = verify_gsta(ex)
+        return CheckReport(rep["passed"], rep["failures"], EXACT_MARGIN, FLOAT_REL_MARGIN, rep.get("float"),
+                           rep.get("exact"), min_float_slack=rep.get("min_float_slack", -math.inf))
+
+    def bounds(self, ex: dict) -> Bounds:
+        b = gsta_bounds(ex, ex["k"], ex["L"])
+        return with_energy(Bounds(b["S"], b["Z"], b["kind"], b["S_direct"], b["S_cascade"],
+                                  {"S_cascade_plain": b["S_cascade_plain"], "S_section": b["S_section"]}),
+                           ex["k"], ex["L"])
+
+    def lyapunov_data(self, ex: dict) -> dict:
+        """The exact data of V (normalised 2x2 P, alpha's)."""
+        return ex
+
+    def evidence(self, cert: EllipsoidCertificate) -> dict:
+        """Objective, decay rate and the normalised P, alpha and LMI region."""
+        ex = cert.exact
+        outer = ({n: str(v) for n, v in ex["outer"].items()} if set(ex["outer"]) == {"mu", "sL"}
+                 else {"P": V.fractions_to_json(np.array(ex["outer"]["P"], dtype=object))})
+        return {"objective": "level of (P^-1)_22 of the gsta P (Z bound)",
+                "rate": ("V = [phi(S); Z]'P[phi(S); Z], phi(S) = (||S||^(-1/2) + k2/k1) S; every trajectory enters "
+                         "the region where V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1) (energy argument) and "
+                         "keeps it"),
+                "gsta": {"P_normalised": V.fractions_to_json(np.array(ex["P"], dtype=object)),
+                         "alpha": str(ex["alpha"]),
+                         "sbar": str(ex["sbar"]), "outer": outer,
+                         "region_S": float(ex["sbar"]) ** 2 * (float(ex["L"]) / float(ex["k"][0])) ** 2}}
+
+    def certificate(self, ex: dict) -> EllipsoidCertificate:
+        """The float certificate: V in the family's zeta (rank-2 P) and P2 on (phi, Z) (physical)."""
+        b = self.bounds(ex)
+        k1, k2, L = float(ex["k"][0]), float(ex["k"][1]), float(ex["L"])
+        D = np.diag([k1 / L, 1 / L])
+        P2 = D @ np.array([[float(v) for v in r] for r in ex["P"]]) @ D
+        return EllipsoidCertificate(
+            P=physical_P3(ex["P"], k1, k2, L), alpha1=float(ex["alpha1"]), alpha2=float(ex["alpha2"]), S_norm=b.S,
+            Z_norm=b.Z, L=L, S_bound_kind=b.kind, S_direct=b.S_direct, S_cascade=b.S_cascade,
+            gains=tuple(float(x) for x in ex["k"]), exact=ex, form=self.name, P2=P2, P_reduced=P2,
+            attack_P=False, decay_region_S=float(ex["sbar"]) ** 2 * (L / k1) ** 2, outer_phase_note=(
+                f"{self.name} form: V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1) holds on the LMI region "
+                "||S|| <= r_region, which every trajectory enters and keeps after a first phase (theory.md II.8); "
+                "no envelope from t = 0 is claimed."))
+
+    def attempt(self, nz, log: SearchLog, check) -> tuple | None:
+        """Search (CVXPY) and re-check the candidates, best first: ``(ex, report)`` or None."""
+        t0 = time.perf_counter()
+        statuses: dict = {}
+        reg, cands = search_gsta(nz.kappa, statuses)
+        log.solver_seconds += time.perf_counter() - t0
+        log.n_solves += sum(statuses.values())
+        log.statuses.update(statuses)
+        log.tried.append(self.name)
+        for _level, alpha, P in cands:
+            log.exact_checks += 1
+            ex = exact_gsta(nz.k, nz.L, reg, alpha, P)
+            rep = check(self, ex)
+            if rep.passed:
+                return ex, rep
+            log.count("discarded_by_recheck")
+        return None
+
+
+GSTA = GstaForm()

@@ -15,12 +15,18 @@ from __future__ import annotations
 import math
 import warnings
 from fractions import Fraction
+from typing import Any
 
 import numpy as np
 
+from gainsynth.families.ellipsoid_form import CheckReport, SearchLog
+from gainsynth.families.schema import CertificateDataError, Schema
+from gainsynth import verify as V
+from gainsynth.families.ellipsoid_gsta import EXACT_MARGIN, FLOAT_REL_MARGIN, GstaForm, normalised_kappa
 from gainsynth.families.ellipsoid_gsta_curve import check_curve, check_interval
 
-__all__ = ["float_blocks", "solve_curve", "search_curve", "verify_curve_data", "rho_of", "sbar_for"]
+__all__ = ["float_blocks", "solve_curve", "search_curve", "verify_curve_data", "rho_of", "sbar_for",
+           "GstaCurveForm", "GSTA_CURVE"]
 
 MAX_DEN = 10**12
 #: alpha~ = A/(1 + rho): the grid of A tried (alpha~ -> A as s -> 0, ~ A/rho for large s).
@@ -293,3 +299,83 @@ def exact_curve_gsta(k, Lq: Fraction, kappa, got: dict) -> dict:
     return {"form": "gsta", "variant": "curve", "k": kq, "L": Lq, "kappa": tuple(kappa),
             "P": got["inner"]["P"], "alpha": a, "sbar": got["sbar"], "outer": got["outer"],
             "inner": got["inner"], "alpha1": a * kq[0] / 2, "alpha2": a * kq[1], "tau": []}
+
+
+#: Most pieces a stored curve may have (the genuine curves of the test fixture have 15 and 26; each
+#: piece costs an exact positivity proof of bounded depth, so this caps the re-check's time).
+MAX_CURVE_PIECES = 64
+
+
+def _curve(obj, where: str, n_P: int = 2) -> dict:
+    c = Schema(obj, where, ("P", "curve"))
+    cv = Schema(c.raw("curve"), f"{where}.curve", ("breaks", "A", "T", "tail"))
+    tail = cv.raw("tail")
+    if not isinstance(tail, bool):
+        raise CertificateDataError(f"{where}.curve.tail must be true or false")
+    curve: dict[str, Any] = {"breaks": cv.vector("breaks", None), "A": cv.vector("A", None),
+                             "T": cv.vector("T", None), "tail": tail}
+    out = {"P": c.matrix("P", n_P), "curve": curve}
+    if len(curve["A"]) > MAX_CURVE_PIECES:
+        raise CertificateDataError(f"{where}.curve has more than {MAX_CURVE_PIECES} pieces")
+    return out
+
+
+def _verify_curve(ex: dict) -> dict:
+    """Exact curve checks (:func:`verify_curve_data`) plus P > 0 of both P (float and exact)."""
+    rep = verify_curve_data(ex)
+    Ps = {n: np.array(ex[n]["P"], dtype=object) for n in ("inner", "outer")}
+    bq: dict[str, Any] = {f"P_{n}": (M, ">=0") for n, M in Ps.items()}
+    bf: dict[str, Any] = {n: (np.array(M, dtype=float), s) for n, (M, s) in bq.items()}
+    fc, xc = V.float_check(bf, FLOAT_REL_MARGIN), V.exact_check(bq, EXACT_MARGIN)
+    fails = rep["failures"] + fc.failures() + xc.failures
+    return {"passed": not fails, "failures": fails, "float": fc, "exact": xc}
+
+
+class GstaCurveForm(GstaForm):
+    """The gsta form's curve variant (theory.md §II.8b, opt-in: 20-70 s): a second V proves the region."""
+
+    name = "gsta-curve"
+    opt_in = True
+    #: The plain gsta form misses it; the curve variant certifies it (tests/test_ellipsoid_gsta_curve.py).
+    example = ((1.547, 4.468, 0.05714, 0.0), 1.062)
+
+    def rebuild(self, stored: dict, k: tuple, Lq: Fraction) -> dict:
+        st = Schema(stored, f"ellipsoid ({self.name})", ("P", "alpha", "sbar", "outer", "inner"),
+                    ("form", "variant", "k", "L", "kappa", "alpha1", "alpha2", "tau"))
+        kappa = normalised_kappa(k, Lq)
+        alpha = st.rational("alpha")
+        derived = {"form": "gsta", "variant": "curve", "k": list(k), "L": Lq, "kappa": list(kappa),
+                   "alpha1": alpha * k[0] / 2, "alpha2": alpha * k[1], "tau": []}
+        for key, value in derived.items():
+            st.same(key, value)
+        return dict(derived, form=self.name, P=st.matrix("P", 2), alpha=alpha, sbar=st.rational("sbar"),
+                    outer=_curve(st.raw("outer"), f"ellipsoid ({self.name}).outer"),
+                    inner=_curve(st.raw("inner"), f"ellipsoid ({self.name}).inner"))
+
+    def free_variables(self, ex: dict) -> dict:
+        return {key: ex[key] for key in ("P", "alpha", "sbar", "outer", "inner")}
+
+    def verify(self, ex: dict) -> CheckReport:
+        rep = _verify_curve(ex)
+        return CheckReport(rep["passed"], rep["failures"], EXACT_MARGIN, FLOAT_REL_MARGIN, rep["float"],
+                           rep["exact"], min_float_slack=min(b.extreme_eig for b in rep["float"].blocks))
+
+    def attempt(self, nz, log: SearchLog, check) -> tuple | None:
+        """The slow curve search (theory.md §II.8b), then the re-check: ``(ex, report)`` or None."""
+        import time
+        t0 = time.perf_counter()
+        got = search_curve(nz.kappa)
+        log.solver_seconds += time.perf_counter() - t0
+        log.tried.append(self.name)
+        if got is None:
+            return None
+        log.exact_checks += 1
+        ex = exact_curve_gsta(nz.k, nz.L, nz.kappa, got)
+        rep = check(self, ex)
+        if rep.passed:
+            return ex, rep
+        log.count("discarded_by_recheck")
+        return None
+
+
+GSTA_CURVE = GstaCurveForm()

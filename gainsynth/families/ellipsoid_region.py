@@ -22,21 +22,29 @@ from __future__ import annotations
 import dataclasses
 import math
 from fractions import Fraction
+from typing import Any, ClassVar
 
 import numpy as np
 
 from gainsynth import verify as V
 from gainsynth._rational import fast_rationals
 from gainsynth.conic import SvecRows, clarabel_solve, stack_fixed
-from gainsynth.families.ellipsoid_conic import BLOCKS, Form, finish_solve, form_for
+from gainsynth.families.ellipsoid_bounds import _inv3, whole_space_bounds
+from gainsynth.families.ellipsoid_certificate import EllipsoidCertificate, certificate_from_P_data
+from gainsynth.families.ellipsoid_conic import BLOCKS, ZeroPattern, finish_solve, form_for
 from gainsynth.families.ellipsoid_core import X_EXPS_ELLIPSOID, multiplier_residual
-from gainsynth.families.ellipsoid_bounds import _inv3, bounds_from_P
-from gainsynth.families.ellipsoid_exact import (EXACT_MARGIN, FLOAT_REL_MARGIN, S0, exact_data,
+from gainsynth.families.ellipsoid_exact import (D2_LATTICE, EXACT_MARGIN, FLOAT_REL_MARGIN, S0, exact_data,
                                                rebuild_check_blocks)
+from gainsynth.families.ellipsoid_form import Bounds, CheckReport, SearchLog
+from gainsynth.families.schema import CertificateDataError, Schema
+from gainsynth.families.ellipsoid_gsta import normalised_kappa, outer_constants
+from gainsynth.families.ellipsoid_whole_space import (WHOLE_SPACE_DERIVED, WHOLE_SPACE_FREE,
+                                                      WHOLE_SPACE_IGNORED, rebuild_whole_space)
 
-__all__ = ["REGION_FORM", "RegionSDP", "region_links", "verify_region_data", "set_r_bound"]
+__all__ = ["REGION_PATTERN", "RegionSDP", "RegionForm", "region_links", "link_bound"]
 
-REGION_FORM = Form("region")
+#: The search's stand-in pattern for a link (alpha2 = 0 start, no structure): links are 3-state data.
+REGION_PATTERN = ZeroPattern("region")
 #: The region's radius sits this much above the outer bound (relative, in s = ||S||^(1/2)).
 SBAR_SLACK = Fraction(1, 10**6)
 #: (P^-1)_11 <= (1 - CAP_SLACK) sbar^2 in the SDP, so the exact strict inequality survives rounding.
@@ -64,12 +72,12 @@ class RegionSDP:
     second Schur block keeps {V <= 1} inside the region: (P^-1)_11 <= (1 - CAP_SLACK) sbar^2."""
 
     def __init__(self, base, sbar: float):
-        if base.form.name != "3-state":
-            raise ValueError("the region form is built on the 3-state form's data")
+        if base.form.structured_P or base.form.zero:
+            raise ValueError("the region form is built on the 3-state form's data (no structural zeros)")
         self.base = base
         self.sbar = float(sbar)
         self.which = base.which
-        self.form = REGION_FORM
+        self.form = REGION_PATTERN
         self.n_solves = 0
         self.solver_seconds = 0.0
         self._svec = {n: SvecRows(tuple(range(base.C0[w].shape[0]))) for n, w, _ in REGION_BLOCKS}
@@ -121,18 +129,17 @@ class RegionSDP:
 
 
 # ----------------------------------------------------------------------------- exact helpers
-def set_r_bound(ex: dict, k, Lq: Fraction) -> Fraction | None:
+def link_bound(link: dict) -> Bounds:
+    """Bounds of a verified link (3-state data on its region)."""
+    return whole_space_bounds(link["P"], link["k"], link["L"])
+
+
+def _r_of(bounds: Bounds) -> Fraction | None:
     """A bound on ||S|| that every trajectory ends up below for good, from a *verified* certificate
-    or link ``ex``: the smallest of its bounds (``bounds_from_P``: direct over {V <= 1}, or ultimate:
-    cascade, section, energy cascade; each holds on an invariant set every trajectory approaches,
-    theory.md §II.4), as the exact value of that outward-rounded float (None if it is not finite)."""
-    return _r_of(bounds_from_P(ex, k, Lq))
-
-
-def _r_of(bounds: dict) -> Fraction | None:
-    """The exact value of a ``bounds_from_P`` result's ||S|| bound (None if it is not finite)."""
-    S = bounds["S"]
-    return Fraction(S) if math.isfinite(S) else None
+    or link's bounds: the smallest of them (direct over {V <= 1}, or ultimate: cascade, section,
+    energy cascade; each holds on an invariant set every trajectory approaches, theory.md §II.4), as
+    the exact value of that outward-rounded float (None if it is not finite)."""
+    return Fraction(bounds.S) if math.isfinite(bounds.S) else None
 
 
 def _sbar_above(r_bound: Fraction, sh: Fraction) -> Fraction:
@@ -149,7 +156,7 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
     """Build the chain of region links from ``outer``; the exact data of the tightest chain, or None.
 
     ``outer``: ``{"kind": "energy", "mu", "sL", "r_K"}`` (normalised, k4 = 0) or
-    ``{"kind": "certificate", "ex": <verified exact data>}``.  ``search_fn`` is
+    ``{"kind": "certificate", "form": <its form>, "ex": <verified exact data>}``.  ``search_fn`` is
     ``ellipsoid_search.search`` (passed in: this module does not import the search).
     Links are added while each tightens ||Z|| by LINK_GAIN over the one before; the chain is
     returned only if its last link beats ``z_to_beat`` (physical ||Z||) by LINK_GAIN.  Every link
@@ -157,7 +164,7 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
     before anything is reported."""
     sh = nz.sh
     r_prev = (outer["r_K"] * sh * sh if outer["kind"] == "energy"
-              else set_r_bound(outer["ex"], nz.k, nz.L))
+              else _r_of(outer["form"].bounds(outer["ex"])))
     if r_prev is None:
         return None
     base_form = form_for("3-state", False, nz.kappa[3] == 0)
@@ -169,8 +176,8 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
         link = _link(nz, _sbar_above(r_prev, sh), base_form, search_fn, statuses, tally, bisect_steps, j_start)
         if link is None:
             break
-        b = bounds_from_P(link, nz.k, nz.L)
-        z = b["Z"]
+        b = link_bound(link)
+        z = b.Z
         if z >= best_z * (1 - LINK_GAIN):
             break
         links.append(link)
@@ -182,7 +189,7 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
     if not links or best_z >= z_to_beat * (1 - LINK_GAIN):
         return None
     out_data = ({"kind": "energy", "mu": outer["mu"], "sL": outer["sL"]} if outer["kind"] == "energy"
-                else {"kind": "certificate", "ex": outer["ex"]})
+                else {"kind": "certificate", "form": outer["form"], "ex": outer["ex"]})
     return {"form": "region", "k": nz.k, "L": nz.L, "outer": out_data, "links": links}
 
 
@@ -199,7 +206,7 @@ def _link(nz, s_min: Fraction, base_form, search_fn, statuses, tally, bisect_ste
         su, d2 = _units_for(nz, float(sbar))
         nzd = dataclasses.replace(nz, d2=d2, s_unit=su)
         sdp = RegionSDP(_base_sdp(su, d2, base_form), float(sbar))
-        pts, polish = search_fn(nzd, REGION_FORM, sdp, statuses, bisect_steps, outer=True)
+        pts, polish = search_fn(nzd, REGION_PATTERN, sdp, statuses, bisect_steps, outer=True)
         tally["n"] += sdp.n_solves
         tally["sec"] += sdp.solver_seconds
         return (sbar, nzd, pts, polish) if pts else None
@@ -224,7 +231,7 @@ def _link(nz, s_min: Fraction, base_form, search_fn, statuses, tally, bisect_ste
             ex = exact_data(nzd, base_form, vals, a1, a2)
             if ex is None:
                 continue
-            ex["sbar"] = sbar
+            ex["sbar"], ex["s_unit"] = sbar, nzd.s_unit
             if _check_link(fast_rationals(ex))["passed"]:
                 return ex
             statuses["discarded_by_recheck"] = statuses.get("discarded_by_recheck", 0) + 1
@@ -239,7 +246,6 @@ _BASES: dict = {}
 def _units_for(nz, sbar: float) -> tuple:
     """(s unit, d2) of a link: s is scaled by the power of two nearest sbar (s reaches sbar on the
     region), s^2 by that squared times d2 >= 1, where d2 keeps at least the gains' own s^2 scale."""
-    from gainsynth.families.ellipsoid_exact import D2_LATTICE
     su = min(S_UNITS, key=lambda u: abs(math.log(float(u) / max(sbar, 1e-300))))
     want = max(1.0, float(S0 * S0 * nz.d2) / float(su * su))
     return su, min(D2_LATTICE, key=lambda d: abs(math.log(float(d) / want)))
@@ -263,7 +269,7 @@ def _check_link(exq: dict) -> dict:
     sbar = exq["sbar"]
     fails = []
     if not sbar > 0:
-        return {"passed": False, "failures": ["sbar > 0 required"]}
+        return {"passed": False, "failures": ["sbar > 0 required"], "float": None, "exact": None}
     bq, bf, tau_q = rebuild_check_blocks(exq)
     c_q = sbar * sh * exq["fu"] / exq["fw"]          # sbar (physical) in the scaled blocks' units
 
@@ -293,60 +299,171 @@ def _check_link(exq: dict) -> dict:
             "min_float_slack": min(-b.extreme_eig if b.sense == "<=0" else b.extreme_eig for b in fc.blocks)}
 
 
-def verify_region_data(ex: dict) -> dict:
-    """Exact re-check of a region chain: the outer argument, every link, and that each link's region
-    holds the previous set ((previous bound on ||S||) < sbar^2, physical).  Returns a report dict."""
-    from gainsynth.families.ellipsoid_exact import verify_core_data
-    from gainsynth.families.ellipsoid_gsta import normalised_kappa, outer_constants, verify_gsta_data
-    links = ex.get("links") or []
-    if not links:
-        return {"passed": False, "failures": ["a region certificate needs at least one link"]}
-    k = tuple(Fraction(v) for v in ex["k"])
-    Lq = Fraction(ex["L"])
-    sh = Lq / k[0]
-    fails: list = []
-    outer = ex["outer"]
-    r_prev = None                  # the previous set's bound on ||S|| (physical, exact)
-    if outer.get("kind") == "energy":
-        kap = normalised_kappa(k, Lq)
-        oc = outer_constants(kap[1], kap[2], Fraction(outer["mu"]), Fraction(outer["sL"]))
-        if kap[3] != 0 or oc is None:
-            fails.append("the energy outer argument needs k2 > 0 = k4 and its premises")
+#: At most this many links in a stored chain (the search makes at most MAX_LINKS).
+MAX_STORED_LINKS = 2 * MAX_LINKS
+#: What a link stores: a 3-state certificate's free variables, its region and its s scale.
+LINK_FREE = WHOLE_SPACE_FREE + ("sbar", "s_unit")
+
+
+def _link_pattern(kappa: tuple) -> ZeroPattern:
+    return form_for("3-state", False, kappa[3] == 0)
+
+
+class RegionForm:
+    """The region form (theory.md §II.9): 3-state links on ||S|| <= sbar^2 chained from an outer argument.
+
+    ``outer_form(name)`` is the registry's look-up of the form an outer certificate names (injected,
+    so this module does not import the registry); only forms with ``may_be_outer`` qualify."""
+
+    name: ClassVar[str] = "region"
+    opt_in: ClassVar[bool] = False
+    may_be_outer: ClassVar[bool] = False
+    exact_margin: ClassVar[Fraction] = EXACT_MARGIN
+    float_margin: ClassVar[float] = FLOAT_REL_MARGIN
+
+    #: A gain set and L this form certifies (k2 > 0 = k4: from the gsta certificate).
+    example: ClassVar[tuple] = ((10, 2, 5, 0), 1.0)
+
+    def __init__(self, outer_form):
+        self._outer_form = outer_form
+
+    def __repr__(self) -> str:
+        return "RegionForm()"
+
+    def applies(self, kappa: tuple) -> bool:
+        """Any gains: a chain starts from the k4 = 0 energy argument or from another certificate."""
+        return True
+
+    def rebuild(self, stored: dict, k: tuple, Lq: Fraction) -> dict:
+        st = Schema(stored, "ellipsoid (region)", ("outer", "links"), ("form", "k", "L"))
+        st.same("form", "region")
+        st.same("k", list(k))
+        st.same("L", Lq)
+        raw_links = st.raw("links")
+        if not isinstance(raw_links, list) or not 1 <= len(raw_links) <= MAX_STORED_LINKS:
+            raise CertificateDataError(f"ellipsoid (region).links must be a list of 1 to {MAX_STORED_LINKS} links")
+        links = []
+        for i, raw in enumerate(raw_links):
+            ls = Schema(raw, f"ellipsoid (region).links[{i}]", ("sbar",),
+                        LINK_FREE + WHOLE_SPACE_DERIVED + WHOLE_SPACE_IGNORED)
+            link = rebuild_whole_space(ls, "3-state", k, Lq, S_UNITS, _link_pattern)
+            link["sbar"] = ls.rational("sbar")
+            links.append(link)
+        os_ = Schema(st.raw("outer"), "ellipsoid (region).outer", ("kind",), ("mu", "sL", "form", "ex"))
+        kind = os_.string("kind")
+        if kind == "energy":
+            Schema(os_.obj, "ellipsoid (region).outer", ("kind", "mu", "sL"))
+            outer = {"kind": "energy", "mu": os_.rational("mu"), "sL": os_.rational("sL")}
+        elif kind == "certificate":
+            Schema(os_.obj, "ellipsoid (region).outer", ("kind", "ex"), ("form",))
+            oex = os_.raw("ex")
+            name = os_.string("form") if os_.has("form") else (oex.get("form") if isinstance(oex, dict) else None)
+            form = self._outer_form(name) if isinstance(name, str) else None
+            if form is None or not form.may_be_outer:
+                raise CertificateDataError(f"ellipsoid (region).outer: {str(name)[:40]!r} is not a form a chain can "
+                                    "start from")
+            try:
+                outer = {"kind": "certificate", "form": form, "ex": form.rebuild(oex, k, Lq)}
+            except CertificateDataError as exc:
+                raise CertificateDataError(f"ellipsoid (region).outer: {exc}") from None
         else:
-            r_prev = oc["r_K"] * sh * sh
-    elif outer.get("kind") == "certificate":
-        oex = outer["ex"]
-        if tuple(Fraction(v) for v in oex["k"]) != k or Fraction(oex["L"]) != Lq:
-            fails.append("the outer certificate is for other gains or another L")
+            raise CertificateDataError("ellipsoid (region).outer.kind must be 'energy' or 'certificate', "
+                                       f"got {kind[:40]!r}")
+        return {"form": "region", "k": list(k), "L": Lq, "outer": outer, "links": links}
+
+    def free_variables(self, ex: dict) -> dict:
+        outer = ex["outer"]
+        if outer["kind"] == "energy":
+            o = {"kind": "energy", "mu": outer["mu"], "sL": outer["sL"]}
         else:
-            orep: dict = (verify_gsta_data(oex) if oex.get("form") == "gsta" else verify_core_data(oex))
-            if orep["passed"]:
-                r_prev = set_r_bound(oex, k, Lq)
+            o = {"kind": "certificate", "form": outer["form"].name, "ex": outer["form"].free_variables(outer["ex"])}
+        links = [{key: lk["d2_used"] if key == "d2" else lk[key] for key in LINK_FREE} for lk in ex["links"]]
+        return {"outer": o, "links": links}
+
+    def bounds(self, ex: dict) -> Bounds:
+        """Every link's set is invariant and attracting; the chain ends with its tightest link."""
+        return link_bound(ex["links"][-1])
+
+    def lyapunov_data(self, ex: dict) -> dict:
+        """V is the last link's."""
+        return ex["links"][-1]
+
+    def evidence(self, cert: EllipsoidCertificate) -> dict:
+        """Outer argument, each link's region ||S|| <= sbar^2 (physical), and the decay on the last."""
+        ex = cert.exact
+        sh = float(ex["L"]) / float(ex["k"][0])
+        region = {"outer": ex["outer"]["kind"], "sbar_normalised": [str(lk["sbar"]) for lk in ex["links"]],
+                  "region_S": [(float(lk["sbar"]) * sh) ** 2 for lk in ex["links"]]}
+        rate = ("V' <= -alpha1 ||S||^(-1/2) (V - 1) on the region ||S|| <= "
+                f"{region['region_S'][-1]:.4g}, which every trajectory enters and keeps "
+                f"({region['outer']} outer argument, {len(region['region_S'])} link(s))")
+        return {"objective": "level of (P^-1)_33 (Z bound); the cascade S bound is increasing in it",
+                "rate": rate, "region": region}
+
+    def certificate(self, ex: dict) -> EllipsoidCertificate:
+        """V is the last link's; its decay holds on that link's region, entered after the outer phase."""
+        sh = float(ex["L"]) / float(ex["k"][0])
+        return certificate_from_P_data(ex["links"][-1], self.bounds(ex), ex, self.name,
+                                       decay_region_S=(float(ex["links"][-1]["sbar"]) * sh) ** 2, outer_phase_note=(
+            "region form: V' <= -(alpha1 ||S||^(-1/2) + alpha2)(V - 1) holds on ||S|| <= sbar^2, which every "
+            "trajectory enters and keeps after a first phase (the outer argument, theory.md II.9); no envelope "
+            "or entry time from t = 0 is claimed."))
+
+    def verify(self, ex: dict) -> CheckReport:
+        """The outer argument, every link, and that each link's region holds the previous set
+        ((previous bound on ||S||) < sbar^2, physical)."""
+        k, Lq = tuple(ex["k"]), ex["L"]
+        sh = Lq / k[0]
+        fails: list = []
+        outer = ex["outer"]
+        r_prev = None                  # the previous set's bound on ||S|| (physical, exact)
+        if outer["kind"] == "energy":
+            kap = normalised_kappa(k, Lq)
+            oc = outer_constants(kap[1], kap[2], outer["mu"], outer["sL"])
+            if kap[3] != 0 or oc is None:
+                fails.append("the energy outer argument needs k2 > 0 = k4 and its premises")
             else:
-                fails.append("the outer certificate fails its re-check: "
-                             + "; ".join(str(f) for f in orep["failures"][:2]))
-    else:
-        fails.append(f"unknown outer argument {outer.get('kind')!r}")
-    reports = []
-    for i, link in enumerate(links):
-        if tuple(Fraction(v) for v in link["k"]) != k or Fraction(link["L"]) != Lq:
-            fails.append(f"link {i} is for other gains or another L")
-            break
-        rep = _check_link(fast_rationals(link))
-        reports.append(rep)
-        if not rep["passed"]:
-            fails += [f"link {i}: {f}" for f in rep["failures"][:3]]
-            break
-        sbar = Fraction(link["sbar"])
-        if r_prev is None or not r_prev < (sbar * sh) ** 2:
-            fails.append(f"link {i}: the previous set's ||S|| bound is not inside its region (the outer "
-                         "argument does not bring every trajectory into it for good)")
-            break
-        r_prev = set_r_bound(link, k, Lq)
-    passed = not fails and len(reports) == len(links)
-    last = reports[-1] if reports else None
-    return {"passed": passed, "failures": fails, "float": last["float"] if last else None,
-            "exact": last["exact"] if last else None, "identity": passed, "links": len(links),
-            "zero_rows": {}, "zero_rows_exact": True, "float_margin": FLOAT_REL_MARGIN,
-            "exact_margin": EXACT_MARGIN,
-            "min_float_slack": min(r["min_float_slack"] for r in reports) if reports else -math.inf}
+                r_prev = oc["r_K"] * sh * sh
+        else:
+            orep = outer["form"].verify(outer["ex"])
+            if orep.passed:
+                r_prev = _r_of(outer["form"].bounds(outer["ex"]))
+            else:
+                fails.append("the outer certificate fails its re-check: " + "; ".join(orep.failures[:2]))
+        reports = []
+        for i, link in enumerate(ex["links"]):
+            rep = _check_link(fast_rationals(link))
+            reports.append(rep)
+            if not rep["passed"]:
+                fails += [f"link {i}: {f}" for f in rep["failures"][:3]]
+                break
+            if r_prev is None or not r_prev < (link["sbar"] * sh) ** 2:
+                fails.append(f"link {i}: the previous set's ||S|| bound is not inside its region (the outer "
+                             "argument does not bring every trajectory into it for good)")
+                break
+            r_prev = _r_of(link_bound(link))
+        passed = not fails and len(reports) == len(ex["links"])
+        last = reports[-1] if reports else None
+        return CheckReport(passed, fails, EXACT_MARGIN, FLOAT_REL_MARGIN, last["float"] if last else None,
+                           last["exact"] if last else None, passed,
+                           min_float_slack=min((r.get("min_float_slack", -math.inf) for r in reports),
+                                               default=-math.inf))
+
+    def attempt(self, nz, outer: dict, log: SearchLog, bisect_steps: int, z_to_beat: float, search_fn,
+                check) -> tuple | None:
+        """A chain from ``outer`` (energy argument or a verified certificate with its form), kept when
+        it beats ``z_to_beat`` in ||Z||; the whole chain re-checked: ``(ex, report)`` or None."""
+        log.tried.append(self.name)
+        tally: dict[str, Any] = {"n": 0, "sec": 0.0, "exact_checks": 0}
+        ex = region_links(nz, outer, search_fn, log.statuses, tally, bisect_steps, z_to_beat)
+        log.n_solves += tally["n"]
+        log.solver_seconds += tally["sec"]
+        log.exact_checks += tally["exact_checks"]
+        if ex is None:
+            return None
+        log.exact_checks += 1
+        rep = check(self, ex)
+        if not rep.passed:
+            log.count("discarded_by_recheck")
+            return None
+        return ex, rep

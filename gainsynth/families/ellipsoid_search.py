@@ -15,7 +15,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from gainsynth.families.ellipsoid_conic import ConicEllipsoidSDP, Form, form_for
+from gainsynth.families.ellipsoid_conic import ConicEllipsoidSDP, ZeroPattern, form_for
 from gainsynth.families.ellipsoid_exact import S0
 from gainsynth.floors import proven_floor_S
 
@@ -56,7 +56,7 @@ MAX_EXACT_TRIES = 3
 _CACHE: dict = {}
 
 
-def sdp_for(form: Form, d2: Fraction, which: int = 2) -> ConicEllipsoidSDP:
+def sdp_for(form: ZeroPattern, d2: Fraction, which: int = 2) -> ConicEllipsoidSDP:
     """Compiled conic data (once per process and (form, d2, which))."""
     key = (form.key, d2, which)
     if key not in _CACHE:
@@ -88,7 +88,7 @@ def r1_start(kappa3: float) -> float:
     return min(1.0, R1_LAW / math.sqrt(kappa3)) if kappa3 > 0 else R1_DEFAULT
 
 
-def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, outer: bool = True) -> tuple:
+def search(nz, form: ZeroPattern, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, outer: bool = True) -> tuple:
     """Float candidates ``(level, a1, a2, vals)``, best (smallest level) first, and a function that
     solves one more, robust, candidate on demand (``None`` when nothing was found).
 
@@ -100,7 +100,7 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, o
     ----------
     nz : Normalisation
         Exact units of the gain set.
-    form : Form
+    form : ZeroPattern
         Structure to solve for.
     sdp : ConicEllipsoidSDP
         Compiled data for ``form`` (``sdp_for``).
@@ -113,7 +113,7 @@ def search(nz, form: Form, sdp: ConicEllipsoidSDP, statuses: dict, iters: int, o
     """
     kap = [float(x) for x in nz.kappa]
     k2, k3, k4 = kap[1], kap[2], kap[3]
-    a2 = A2_RATIO * k2 * k3 if form.name == "3-state" else 0.0
+    a2 = A2_RATIO * k2 * k3 if form.alpha2 else 0.0
     # No warm start from earlier gain sets: a verdict and its bounds must not depend on
     # what else this process certified before (CI gates, sweeps in any order).
     r1 = r1_start(k3)

@@ -28,12 +28,15 @@ from gainsynth.families.base import MethodResult, Recheck, Verdict, build_option
 from gainsynth.families.ellipsoid_core import (X_EXPS_FINITE_TIME, combine, finite_time_blocks,
                                               multiplier_basis, multiplier_residual, rho_free_basis,
                                               to_array)
-from gainsynth.gains import DisturbanceBound, Gains, initial_state
 from gainsynth import verify as V
+from gainsynth.families.schema import Schema
+from gainsynth.gains import DisturbanceBound, Gains, initial_state
 
 EXACT_MARGIN = Fraction(1, 10**12)
 FLOAT_REL_MARGIN = 1e-10
 MAX_DEN = 10**12
+#: L_dot is inflated by this factor before use (covers the rounding of a float L_dot).
+L_DOT_INFLATE = 1 + Fraction(1, 2**40)
 
 
 def necessary_condition(gains: Gains, L_dot: float) -> dict:
@@ -377,7 +380,7 @@ class FiniteTimeFamily:
              for i, x in enumerate(vals["c"])]
         tau = max(Fraction(0), Fraction(float(vals["tau"])).limit_denominator(MAX_DEN))
         eps = Fraction(float(vals["eps"])).limit_denominator(MAX_DEN)
-        Ldq = Fraction(Ld) * (1 + Fraction(1, 2**40))
+        Ldq = Fraction(Ld) * L_DOT_INFLATE
         return {"k": gains.as_fractions(), "Ldot2": Ldq * Ldq, "P": P, "tau": tau, "eps": eps,
                 "N1": combine(b, c, 0), "N2": combine(b, c, 1)}
 
@@ -407,33 +410,33 @@ class FiniteTimeFamily:
         unknown = Verdict.UNKNOWN
         if not isinstance(data, dict):
             return Recheck(unknown, "no finite-time evidence")
-        try:
-            kind = data["kind"]
-            if kind == "finite-time-necessary-condition":
-                k3, Ld = Fraction(data["k3"]), Fraction(data["L_dot"])
-                if k3 != gains.as_fractions()[2] or disturbance.L_dot is None or Ld != Fraction(disturbance.L_dot):
-                    return Recheck(unknown, "the data's k3 / L_dot do not match the file's gains and disturbance")
-                if k3 < Ld:
-                    return Recheck(Verdict.INFEASIBLE,
-                                   f"k3 = {k3} < L_dot = {float(Ld):.6g}: finite-time convergence is impossible")
-                return Recheck(unknown, f"k3 = {k3} >= L_dot: the necessary condition does not rule it out")
-            if kind == "finite-time-lmi":
-                fr = lambda M: [[Fraction(v) for v in r] for r in M]  # noqa: E731
-                ex: dict[str, Any] = {"k": tuple(Fraction(v) for v in data["k"]), "Ldot2": Fraction(data["Ldot2"]),
-                      "P": fr(data["P"]), "tau": Fraction(data["tau"]), "eps": Fraction(data["eps"]),
-                      "N1": fr(data["N1"]), "N2": fr(data["N2"])}
-        except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
-            return Recheck(unknown, f"malformed finite-time data ({exc})")
+        kind = data.get("kind")
+        if kind == "finite-time-necessary-condition":
+            st = Schema(data, "finite-time", ("kind", "k3", "L_dot"), ("statement",))
+            k3, Ld = st.rational("k3"), st.rational("L_dot")
+            if k3 != gains.as_fractions()[2] or disturbance.L_dot is None or Ld != Fraction(disturbance.L_dot):
+                return Recheck(unknown, "the data's k3 / L_dot do not match the file's gains and disturbance")
+            if k3 < Ld:
+                return Recheck(Verdict.INFEASIBLE,
+                               f"k3 = {k3} < L_dot = {float(Ld):.6g}: finite-time convergence is impossible")
+            return Recheck(unknown, f"k3 = {k3} >= L_dot: the necessary condition does not rule it out")
         if kind != "finite-time-lmi":
-            return Recheck(unknown, f"unknown finite-time data kind {kind!r}")
-        if ex["k"] != gains.as_fractions():
-            return Recheck(unknown, "the certificate's gains differ from the file's gains")
-        if disturbance.L_dot is None or ex["Ldot2"] < Fraction(disturbance.L_dot) ** 2:
-            return Recheck(unknown, "the certificate covers a smaller L_dot than the file claims")
+            return Recheck(unknown, f"unknown finite-time data kind {str(kind)[:40]!r}")
+        if disturbance.L_dot is None:
+            return Recheck(unknown, "the file states no L_dot, so there is nothing to certify finite time for")
+        # the free variables; k and Ldot2 are re-derived from the file's gains and L_dot
+        st = Schema(data, "finite-time", ("kind", "P", "tau", "eps", "N1", "N2"),
+                    ("k", "Ldot2", "P_float", "eps_float"))
+        Ldq = Fraction(disturbance.L_dot) * L_DOT_INFLATE
+        k = gains.as_fractions()
+        st.same("k", list(k))
+        st.same("Ldot2", Ldq * Ldq)
+        ex: dict[str, Any] = {"k": k, "Ldot2": Ldq * Ldq, "P": st.matrix("P", 3), "tau": st.rational("tau"),
+                              "eps": st.rational("eps"), "N1": st.matrix("N1", 4), "N2": st.matrix("N2", 4)}
         try:
             rep = verify_finite_time(ex)
-        except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError) as exc:
-            return Recheck(unknown, f"malformed finite-time data ({exc})")
+        except (ArithmeticError, ValueError) as exc:
+            return Recheck(unknown, f"the finite-time re-check could not be completed ({type(exc).__name__})")
         if rep["passed"]:
             return Recheck(Verdict.CERTIFIED, "every LMI block re-checked exactly (LDL^T) and in float; "
                                               "multiplier identity exact")

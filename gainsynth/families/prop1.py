@@ -8,7 +8,6 @@ answer is rejected by the independent re-check.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from fractions import Fraction
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -20,6 +19,7 @@ from gainsynth.families.prop1_lmi import (P1_MARGIN, Prop1Data, Witness, descrip
                                          exact_system,
                                          kron_full, numeric_lmi, witness, witness_form_holds, witness_value)
 from gainsynth.families.prop1_symbolic import structural_proof
+from gainsynth.families.schema import Schema
 from gainsynth.gains import DisturbanceBound, Gains, decimal_fraction, positive
 
 __all__ = ["Prop1Options", "Prop1Family", "solve_prop1"]
@@ -138,12 +138,9 @@ class Prop1Family:
         unknown = Verdict.UNKNOWN
         if not isinstance(data, dict) or data.get("kind") != "prop1-infeasibility":
             return Recheck(unknown, "no prop1 infeasibility proof in the evidence")
-        try:
-            v = [Fraction(x) for x in data["v"]]
-            gamma = Fraction(data["gamma"])
-        except (KeyError, ValueError, TypeError, ZeroDivisionError) as exc:
-            return Recheck(unknown, f"malformed prop1 data ({exc})")
-        if len(v) != 4 or all(x == 0 for x in v):
+        st = Schema(data, "prop1", ("kind", "v", "gamma"), PROP1_INFORMATIONAL)
+        v, gamma = st.vector("v", 4), st.rational("gamma")       # the proof's free variables
+        if all(x == 0 for x in v):
             return Recheck(unknown, "v must be a non-zero 4-vector")
         if gamma <= 0:
             return Recheck(unknown, "gamma must be > 0")
@@ -161,6 +158,10 @@ class Prop1Family:
         from gainsynth.explain import explain_prop1
         opts = build_options(Prop1Options, self.name, options)
         return explain_prop1(gains, disturbance, gamma=opts.gamma, beta=opts.beta)
+
+
+#: Keys a stored prop1 proof may carry besides its free variables (none today).
+PROP1_INFORMATIONAL: tuple[str, ...] = ()
 
 
 # ---- numerical SDP (what a solver says, and why it is not believed) -------------
