@@ -54,7 +54,15 @@ def _parse_gains(text: str) -> tuple[float, ...]:
 
 def _check_out_dir(out: Path) -> None:
     """Fail (bad input) before any work if ``out`` cannot become a writable directory."""
+    from gainsynth._io import check_output_dir
+    from gainsynth.circuit.report import TABLE_FILES
+    from gainsynth.errors import BadInputError
+
     path = out.expanduser()
+    try:      # outputs replace only regular files, never under /proc or /sys
+        check_output_dir(path, TABLE_FILES)
+    except BadInputError as exc:
+        raise CircuitError(f"--out {str(out)!r}: {exc}") from None
     if path.exists() and not path.is_dir():
         raise CircuitError(f"--out {str(out)!r}: exists and is not a directory")
     ancestor = path if path.exists() else path.parent

@@ -19,6 +19,13 @@ def _fail(msg: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
+def _report_files(report: bool) -> tuple[str, ...]:
+    if not report:
+        return ()
+    from gainsynth.report import REPORT_FILES
+    return REPORT_FILES
+
+
 _RANGE_HELP = "a number, a:b:n (n linear points), a:b:logn (n log-spaced points) or a,b,c"
 
 
@@ -78,6 +85,9 @@ def sweep(
     if chunk_size is not None and chunk_size < 1:
         _fail(f"--chunk-size must be >= 1, got {chunk_size}")
     spec = GridSpec.build(ranges, methods, require or file_cfg.get("require"), options)
+    from gainsynth._io import check_output_dir
+    from gainsynth.sweep.store import RESULTS_FILE, SPEC_FILE
+    check_output_dir(out, (SPEC_FILE, RESULTS_FILE, *_report_files(report)))    # before any point is solved
     swept = ", ".join(f"{a.name}[{len(a.values)}]" for a in spec.swept) or "nothing"
     try:
         summary = run_sweep(spec, out, resume=resume, executor=executor, workers=workers,

@@ -15,8 +15,11 @@ import numpy as np
 from gainsynth._io import atomic_write
 from gainsynth.circuit.errors import CircuitError
 
-__all__ = ["DEFAULT_TOLERANCE", "compare_with_expected", "comparison_summary", "comparison_markdown",
+__all__ = ["DEFAULT_TOLERANCE", "TABLE_FILES", "compare_with_expected", "comparison_summary", "comparison_markdown",
            "prepare_out_dir", "write_outputs"]
+
+#: The non-figure files :func:`write_outputs` may write (figures: :data:`gainsynth.circuit.plots.FIGURES`).
+TABLE_FILES = ("segments.json", "table2_comparison.json", "table2_comparison.md", "trajectory.npz")
 
 #: End-point tolerance (m) of the comparison with Table 2.
 DEFAULT_TOLERANCE = 0.1

@@ -59,11 +59,16 @@ from gainsynth.report.figures import (
 from gainsynth.report.tables import _fmt, best_gain_sets, verdict_summary, write_csv
 from gainsynth.sweep import GridSpec
 from gainsynth.sweep.evidence import row_passed
-from gainsynth._io import atomic_write
+from gainsynth._io import atomic_write, check_output_dir
+from gainsynth.sweep.store import RESULTS_FILE, SPEC_FILE
 
-__all__ = ["BOUND_FIELDS", "LABELS", "VERDICT_STYLE", "Grid", "ReportFiles", "annotate_cells", "best_gain_sets",
-           "bound_methods", "bounds_figure", "build_report", "checked", "contradictions", "fixed_text",
+__all__ = ["BOUND_FIELDS", "LABELS", "REPORT_FILES", "VERDICT_STYLE", "Grid", "ReportFiles", "annotate_cells",
+           "best_gain_sets", "bound_methods", "bounds_figure", "build_report", "checked", "contradictions",
+           "fixed_text",
            "line_figures", "load_sweep", "parse_slice", "region_figure", "verdict_summary", "write_csv"]
+
+#: The files :func:`build_report` always writes into the sweep directory (figures vary with the grid).
+REPORT_FILES = ("report.html", "report.md", "results.csv")
 
 
 @dataclass
@@ -101,9 +106,11 @@ def build_report(out: Path, *, slice_at: Sequence[str] | dict | None = None, top
     Raises
     ------
     BadInputError
-        ``out`` is not a readable sweep directory, or a bad ``slice_at``.
+        ``out`` is not a readable sweep directory, one of its files is not a regular file
+        (:func:`gainsynth._io.check_output_dir`), or a bad ``slice_at``.
     """
     out = Path(out)
+    check_output_dir(out, (SPEC_FILE, RESULTS_FILE, *REPORT_FILES))      # a FIFO here would block a read
     spec, records = load_sweep(out)
     sl = parse_slice(spec, slice_at)
     try:
@@ -149,7 +156,7 @@ def _build(out: Path, spec: GridSpec, records: list[dict], sl: dict[str, float],
     else:
         projection = ""
     sections = _sections(spec, records, summary, best_method, best, projection)
-    md_path, html_path = out / "report.md", out / "report.html"
+    html_path, md_path = (out / name for name in REPORT_FILES[:2])
     atomic_write(md_path, _markdown(sections, figures))
     atomic_write(html_path, _html(sections, figures))
     return ReportFiles(html_path, md_path, csv_path, fig_paths, len(records), spec.n_points, projection,

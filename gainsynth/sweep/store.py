@@ -17,14 +17,16 @@ left behind.
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import json
 import os
+import stat
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from gainsynth._io import atomic_write
+from gainsynth._io import atomic_write, check_output_dir
 from gainsynth.errors import BadInputError
 from gainsynth.sweep.grid import SPEC_FILE, GridSpec
 
@@ -128,7 +130,17 @@ class ResultsWriter:
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
-        self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        # O_NONBLOCK: a FIFO put in its place fails to open (ENXIO) instead of blocking forever
+        try:
+            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NONBLOCK, 0o644)
+        except OSError as exc:
+            if exc.errno != errno.ENXIO:         # ENXIO: a FIFO (no reader), a device without driver
+                raise
+            raise BadInputError(f"cannot append to {self.path}: it is not a regular file") from None
+        if not stat.S_ISREG(os.fstat(self._fd).st_mode):
+            os.close(self._fd)
+            self._fd = -1
+            raise BadInputError(f"cannot append to {self.path}: it is not a regular file")
 
     def write(self, records: Iterable[dict]) -> None:
         """Append ``records`` (one line each) and fsync; nothing is written for an empty batch."""
@@ -214,9 +226,11 @@ def prepare_out(out: Path) -> Path:
     Raises
     ------
     BadInputError
-        ``out`` is a file, or cannot be created or written.
+        ``out`` is a file, under ``/proc`` or ``/sys``, cannot be created or written, or
+        its ``sweep.json`` / ``results.jsonl`` is not a regular file
+        (:func:`gainsynth._io.check_output_dir`).
     """
-    out = Path(out).expanduser()
+    out = check_output_dir(out, (SPEC_FILE, RESULTS_FILE))
     if out.exists() and not out.is_dir():
         raise BadInputError(f"cannot use {out} as output directory: it is a file")
     try:
