@@ -206,23 +206,26 @@ def verify(
     is certified; 1 otherwise: a claim that does not follow (listed), or a consistent file whose
     required method is not certified.
     """
+    from gainsynth._text import LINE_LIMIT, printable
     from gainsynth.certfile import verify_certificate
 
     res = verify_certificate(certificate)
     if as_json:
         typer.echo(json.dumps(res.to_json(), allow_nan=False))
     else:
+        # every string below may come from the file: escaped, so it cannot repaint the verdict line
         for name, m in res.methods.items():
             state = "re-derived" if m.consistent else "DOES NOT FOLLOW"
-            typer.echo(f"{name:<12} file says {m.stated:<10} evidence gives {m.rederived.value:<10} "
-                       f"{state}: {m.detail}")
+            typer.echo(f"{printable(name):<12} file says {printable(m.stated):<10} evidence gives "
+                       f"{m.rederived.value:<10} {state}: {printable(m.detail, LINE_LIMIT)}")
         for p in res.problems:
-            typer.echo(f"problem: {p}")
+            typer.echo(f"problem: {printable(p, LINE_LIMIT)}")
+        required = printable(res.required)
         if res.passed:
-            typer.echo(f"certificate valid: every verdict re-derived from the evidence; {res.required} certified")
+            typer.echo(f"certificate valid: every verdict re-derived from the evidence; {required} certified")
         elif res.consistent:
             typer.echo(f"certificate consistent (every verdict re-derived), but the required method "
-                       f"{res.required} is {res.required_verdict.value}: not certified")
+                       f"{required} is {res.required_verdict.value}: not certified")
         else:
             typer.echo("certificate NOT valid: a claim does not follow from the evidence")
     raise typer.Exit(EXIT_OK if res.passed else EXIT_NEGATIVE)
@@ -246,6 +249,12 @@ _register_commands()
 _ClickException: Any = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
 
 
+def _safe(message: object) -> str:
+    """An error message on one line: it may quote a file's content or name (escaped, abbreviated)."""
+    from gainsynth._text import LINE_LIMIT, printable
+    return printable(message, LINE_LIMIT)
+
+
 def _internal(exc: BaseException) -> None:
     if _STATE["debug"]:
         traceback.print_exception(exc)
@@ -253,7 +262,7 @@ def _internal(exc: BaseException) -> None:
     while where is not None and where.tb_next is not None:
         where = where.tb_next
     at = f" (at {Path(where.tb_frame.f_code.co_filename).name}:{where.tb_lineno})" if where else ""
-    typer.echo(f"internal error: {type(exc).__name__}: {exc}{at}", err=True)
+    typer.echo(f"internal error: {type(exc).__name__}: {_safe(exc)}{at}", err=True)
     if not _STATE["debug"]:
         typer.echo("hint: this is a bug in gainsynth, not a verdict; rerun with --debug for the traceback "
                    "and report it", err=True)
@@ -277,16 +286,16 @@ def main(argv: list[str] | None = None) -> None:
             sys.exit(EXIT_OK)
         param = getattr(exc, "param", None)
         where = f"{param.opts[0] if getattr(param, 'opts', None) else getattr(param, 'name', '')}: " if param else ""
-        typer.echo(f"error: {where}{exc.format_message()}", err=True)
+        typer.echo(f"error: {_safe(where + exc.format_message())}", err=True)
         sys.exit(EXIT_BAD_INPUT)
     except KeyboardInterrupt:
         typer.echo("error: interrupted", err=True)
         sys.exit(EXIT_SIGINT)
     except BadInputError as exc:
-        typer.echo(f"error: {exc}", err=True)
+        typer.echo(f"error: {_safe(exc)}", err=True)
         sys.exit(EXIT_BAD_INPUT)
     except CrossCheckViolation as exc:
-        typer.echo(f"error: {exc}", err=True)
+        typer.echo(f"error: {_safe(exc)}", err=True)
         sys.exit(EXIT_NEGATIVE)
     except (GainsynthError, Exception) as exc:
         _internal(exc)

@@ -13,7 +13,8 @@ import typer
 
 
 def _fail(msg: str, code: int = 2) -> None:
-    typer.echo(f"error: {msg}", err=True)
+    from gainsynth._text import LINE_LIMIT, printable
+    typer.echo(f"error: {printable(msg, LINE_LIMIT)}", err=True)
     raise typer.Exit(code)
 
 
@@ -70,8 +71,9 @@ def check(
         typer.echo(json.dumps({"file": str(file), "passed": not failed, "gainsets": [r.to_json() for r in results],
                                "failed": [r.spec.name for r in failed], "exit_code": code}, allow_nan=False))
     if failed:
-        typer.echo(f"{len(failed)} of {len(results)} gain sets failed: {', '.join(r.spec.name for r in failed)}",
-                   err=True)
+        from gainsynth._text import LINE_LIMIT, printable
+        names = printable(", ".join(r.spec.name for r in failed), LINE_LIMIT)
+        typer.echo(f"{len(failed)} of {len(results)} gain sets failed: {names}", err=True)
     elif not as_json:
         typer.echo(f"all {len(results)} gain sets hold")
     raise typer.Exit(code)

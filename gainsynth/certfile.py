@@ -28,6 +28,7 @@ from typing import Any
 
 from gainsynth import __version__
 from gainsynth._io import atomic_write, check_writable
+from gainsynth._text import LINE_LIMIT, printable
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import Recheck, Verdict
 from gainsynth.gains import DisturbanceBound, Gains
@@ -165,8 +166,9 @@ class MethodCheck:
         return self.stated == self.rederived.value
 
     def to_json(self) -> dict:
-        return {"stated": self.stated, "rederived": self.rederived.value, "consistent": self.consistent,
-                "detail": self.detail}
+        """JSON of the comparison; the file's strings escaped (:func:`gainsynth._text.printable`)."""
+        return {"stated": printable(self.stated), "rederived": self.rederived.value,
+                "consistent": self.consistent, "detail": printable(self.detail, LINE_LIMIT)}
 
 
 @dataclass
@@ -185,7 +187,9 @@ class CertificateCheck:
     passed : bool
         Consistent, and the required method re-derived ``certified``.
     problems : list of str
-        The claims that do not follow, one line each.
+        The claims that do not follow, one line each; every value taken from the file is
+        escaped and abbreviated (:func:`gainsynth._text.printable`), so a problem is safe to
+        print as it is.
     """
 
     file: str
@@ -207,12 +211,13 @@ class CertificateCheck:
         return self.consistent and self.required_verdict is Verdict.CERTIFIED
 
     def to_json(self) -> dict:
-        return {"file": self.file, "required": self.required, "required_verdict": self.required_verdict.value,
+        return {"file": printable(self.file, LINE_LIMIT), "required": printable(self.required),
+                "required_verdict": self.required_verdict.value,
                 "methods": {n: m.to_json() for n, m in self.methods.items()},
                 "problems": list(self.problems), "consistent": self.consistent, "passed": self.passed}
 
     def __repr__(self) -> str:
-        return (f"CertificateCheck({self.file!r}, required={self.required} "
+        return (f"CertificateCheck({printable(self.file, LINE_LIMIT)!r}, required={printable(self.required)} "
                 f"{self.required_verdict.value}, problems={len(self.problems)}, passed={self.passed})")
 
 
@@ -264,21 +269,21 @@ def verify_certificate(path: str | Path) -> CertificateCheck:
         out.problems.append("the float gains differ from gains_exact")
     for name, m in doc["methods"].items():
         if name not in FAMILIES:
-            out.problems.append(f"unknown method {name!r} in the file")
+            out.problems.append(f"unknown method '{printable(name)}' in the file")
             continue
         stated = str(m.get("verdict")) if isinstance(m, dict) else "missing"
         rc = rederive(name, m.get("data") if isinstance(m, dict) else None, gains, dist)
         mc = MethodCheck(name, stated, rc.verdict, rc.detail)
         out.methods[name] = mc
         if not mc.consistent:
-            out.problems.append(f"{name}: the file says {stated}, its evidence supports {rc.verdict.value} "
-                                f"({rc.detail})")
+            out.problems.append(f"{name}: the file says {printable(stated)}, its evidence supports "
+                                f"{rc.verdict.value} ({printable(rc.detail, LINE_LIMIT)})")
     if out.required not in out.methods:
-        out.problems.append(f"required method {out.required!r} is not among the file's methods")
+        out.problems.append(f"required method '{printable(out.required)}' is not among the file's methods")
     stated_passed = doc.get("passed")
     recomputed = out.required_verdict is Verdict.CERTIFIED
     if stated_passed is not None and stated_passed != recomputed:
-        out.problems.append(f"the file says passed = {str(stated_passed).lower()}, the evidence gives "
+        out.problems.append(f"the file says passed = {printable(stated_passed).lower()}, the evidence gives "
                             f"{str(recomputed).lower()}")
     return out
 

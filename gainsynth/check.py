@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from gainsynth._text import LINE_LIMIT, printable
 from gainsynth.errors import BadInputError, GainsynthError
 from gainsynth.gains import DisturbanceBound, Gains, nonnegative, positive
 
@@ -103,12 +104,17 @@ class GainSetResult:
                 "evidence": dict(self.evidence), "numbers": numbers, "seconds": round(self.seconds, 3)}
 
     def summary(self) -> str:
-        """One line: ``PASS name: ...``, ``FAIL name: why`` or ``ERROR name: what``."""
+        """One line: ``PASS name: ...``, ``FAIL name: why`` or ``ERROR name: what``.
+
+        The name and messages (which may quote the check file) are escaped and abbreviated
+        (:func:`gainsynth._text.printable`): the line is safe on a terminal.
+        """
         s = self.spec
+        name = printable(s.name)
         if self.error:
-            return f"ERROR {s.name}: {self.error}"
+            return f"ERROR {name}: {printable(self.error, LINE_LIMIT)}"
         if self.failures:
-            return f"FAIL  {s.name}: " + "; ".join(self.failures)
+            return f"FAIL  {name}: " + printable("; ".join(self.failures), LINE_LIMIT)
         parts = [f"{s.require} certified"]
         for key, limit in s.limits.items():
             fname, _, label = LIMITS[key]
@@ -118,7 +124,7 @@ class GainSetResult:
         margin = margin_of(self.numbers)
         if margin is not None:
             parts.append(f"re-check slack {margin:.3g}")
-        return f"PASS  {s.name}: " + ", ".join(parts)
+        return f"PASS  {name}: " + ", ".join(parts)
 
 
 def margin_of(numbers: dict) -> float | None:
@@ -383,20 +389,29 @@ def run_checks(specs: list[GainSetSpec], *, min_margin: float | None = None,
 
 
 def junit_xml(results: list[GainSetResult], suite: str = "gainsynth check") -> ET.ElementTree:
-    """JUnit XML: one ``<testcase>`` per gain set, ``<failure>``/``<error>`` when it fails."""
+    """JUnit XML: one ``<testcase>`` per gain set, ``<failure>``/``<error>`` when it fails.
+
+    Every name and message is escaped (:func:`gainsynth._text.printable`): no control
+    character, lone surrogate or other character XML forbids reaches the file.
+    """
+    def safe(text: str) -> str:
+        return printable(text, LINE_LIMIT)
+
     total = sum(r.seconds for r in results)
+    suite = safe(suite)
     root = ET.Element("testsuites", name=suite, tests=str(len(results)),
                       failures=str(sum(1 for r in results if r.failures and not r.error)),
                       errors=str(sum(1 for r in results if r.error)), time=f"{total:.3f}")
     ts = ET.SubElement(root, "testsuite", name=suite, tests=root.get("tests", ""),
                        failures=root.get("failures", ""), errors=root.get("errors", ""), time=root.get("time", ""))
     for r in results:
-        tc = ET.SubElement(ts, "testcase", classname="gainsynth.check", name=r.spec.name, time=f"{r.seconds:.3f}")
+        tc = ET.SubElement(ts, "testcase", classname="gainsynth.check", name=safe(r.spec.name),
+                           time=f"{r.seconds:.3f}")
         if r.error:
-            ET.SubElement(tc, "error", message=r.error, type="CertificationError").text = r.error
+            ET.SubElement(tc, "error", message=safe(r.error), type="CertificationError").text = safe(r.error)
         elif r.failures:
-            el = ET.SubElement(tc, "failure", message="; ".join(r.failures), type="CheckFailed")
-            el.text = "\n".join(r.failures)
+            el = ET.SubElement(tc, "failure", message=safe("; ".join(r.failures)), type="CheckFailed")
+            el.text = "\n".join(safe(f) for f in r.failures)
         so = ET.SubElement(tc, "system-out")
         so.text = r.summary() + "\n" + "\n".join(
             f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}" for k, v in sorted(r.numbers.items()))

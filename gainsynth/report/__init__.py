@@ -60,6 +60,7 @@ from gainsynth.report.tables import _fmt, best_gain_sets, verdict_summary, write
 from gainsynth.sweep import GridSpec
 from gainsynth.sweep.evidence import row_passed
 from gainsynth._io import atomic_write, check_output_dir
+from gainsynth._text import LINE_LIMIT, printable
 from gainsynth.sweep.store import RESULTS_FILE, SPEC_FILE
 
 __all__ = ["BOUND_FIELDS", "LABELS", "REPORT_FILES", "VERDICT_STYLE", "Grid", "ReportFiles", "annotate_cells",
@@ -160,8 +161,19 @@ def _build(out: Path, spec: GridSpec, records: list[dict], sl: dict[str, float],
     atomic_write(md_path, _markdown(sections, figures))
     atomic_write(html_path, _html(sections, figures))
     return ReportFiles(html_path, md_path, csv_path, fig_paths, len(records), spec.n_points, projection,
-                       [(r["key"], v.method, v.claimed, v.verdict, v.detail) for r, v in contradictions(records)],
+                       [(k, m, c, v, d) for _, k, m, c, v, d in _contradiction_rows(records)],
                        sum(row_passed(r, spec.require, checked(r)) for r in records))
+
+
+def _contradiction_rows(records: list[dict]) -> list[tuple[str, str, str, str, str, str]]:
+    """(index, key, method, stored verdict, re-derived verdict, detail) of each contradiction.
+
+    The stored strings come from ``results.jsonl``: escaped and abbreviated
+    (:func:`gainsynth._text.printable`) for the report and the terminal.
+    """
+    return [(printable(r.get("index", "?")), printable(r.get("key", "?")), printable(v.method),
+             printable(v.claimed), v.verdict, printable(v.detail, LINE_LIMIT))
+            for r, v in contradictions(records)]
 
 
 def _sections(spec, records, summary, best_method, best, projection) -> dict:
@@ -172,7 +184,7 @@ def _sections(spec, records, summary, best_method, best, projection) -> dict:
     fixed_txt = ", ".join(f"{a.name} = {a.values[0]:.6g}" for a in fixed)
     summary_rows = [[r["method"], str(r["certified"]), str(r["infeasible"]), str(r["unknown"]), str(r["error"]),
                      str(r["not computed"]), str(r["contradicted"]), _fmt(r["mean seconds"])] for r in summary]
-    bad = [[str(r["index"]), r["key"], v.method, v.claimed, v.verdict, v.detail] for r, v in contradictions(records)]
+    bad = [list(row) for row in _contradiction_rows(records)]
     best_cols = list(best[0].keys()) if best else []
     best_rows = [[str(i + 1)] + [_fmt(row.get(c)) for c in best_cols] for i, row in enumerate(best)]
     return {

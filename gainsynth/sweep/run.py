@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from gainsynth import __version__
+from gainsynth._text import printable
 from gainsynth.errors import BadInputError
 from gainsynth.sweep.evidence import MAX_STR, certify_point, key_numbers, row_passed, row_verdicts
 from gainsynth.sweep.grid import GAIN_NAMES, SPEC_FILE, GridSpec, Point
@@ -155,7 +156,8 @@ def count_verdicts(spec: GridSpec, records: Sequence[dict]) -> VerdictCounts:
             counts = c.per_method.setdefault(v.method, {})
             counts[v.shown] = counts.get(v.shown, 0) + 1
             if v.contradicted:
-                c.contradicted.append((rec.get("key", "?"), v.method, v.claimed, v.verdict))
+                # stored strings of results.jsonl: escaped for the terminal and the summary
+                c.contradicted.append((printable(rec.get("key", "?")), v.method, printable(v.claimed), v.verdict))
     return c
 
 
