@@ -9,6 +9,7 @@ import re
 import tomllib
 from pathlib import Path
 
+from gainsynth._strict import load_toml
 from gainsynth.errors import BadInputError
 
 __all__ = ["read_toml", "toml_error_line", "toml_key_line"]
@@ -58,7 +59,8 @@ def read_toml(path: str | Path, what: str = "") -> tuple[dict, str]:
     Raises
     ------
     BadInputError
-        The file is unreadable, or its TOML is malformed (line and column named).
+        The file is unreadable, too large or nested too deep (:func:`gainsynth._strict.load_toml`),
+        or its TOML is malformed (line and column named).
     """
     path = Path(path)
     try:
@@ -68,7 +70,7 @@ def read_toml(path: str | Path, what: str = "") -> tuple[dict, str]:
     except UnicodeDecodeError:
         raise BadInputError(f"cannot read {what + ' ' if what else ''}{path}: not UTF-8 text") from None
     try:
-        return tomllib.loads(text), text
+        return load_toml(text, source=str(path)), text
     except tomllib.TOMLDecodeError as exc:
         raise BadInputError(f"{path}: {toml_error_line(exc, text)}") from None
 

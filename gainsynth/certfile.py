@@ -22,12 +22,12 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass, field
-from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
 from gainsynth import __version__
 from gainsynth._io import atomic_write, check_writable
+from gainsynth._strict import MAX_JSON_BYTES, load_json, parse_number, parse_rational
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import Recheck, Verdict
 from gainsynth.gains import DisturbanceBound, Gains
@@ -100,7 +100,8 @@ def load_certificate(path: str | Path) -> dict:
     Raises
     ------
     BadInputError
-        Missing file, a directory, not UTF-8, not JSON, or not a gainsynth certificate.
+        Missing file, a directory, not UTF-8, not strict JSON (:func:`gainsynth._strict.load_json`:
+        too large, nested too deep, duplicate keys, NaN/Infinity), or not a gainsynth certificate.
     """
     path = Path(path)
     if path.is_dir():
@@ -108,15 +109,13 @@ def load_certificate(path: str | Path) -> dict:
     if not path.is_file():
         raise BadInputError(f"certificate file {path} does not exist")
     try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise BadInputError(f"{path}: not a text (UTF-8) file (byte {exc.start})") from None
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_JSON_BYTES + 1)        # never more: a huge file is refused unread
     except OSError as exc:
         raise BadInputError(f"cannot read {path}: {exc.strerror}") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise BadInputError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    if len(raw) > MAX_JSON_BYTES:
+        raise BadInputError(f"{path}: too large for a certificate file (more than {MAX_JSON_BYTES} bytes)")
+    doc = load_json(raw, source=str(path))
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise BadInputError(f"{path}: not a gainsynth certificate (format must be {FORMAT!r})")
     for name in ("gains_exact", "disturbance", "methods", "digest", "required"):
@@ -217,12 +216,16 @@ class CertificateCheck:
 
 
 def _subject(doc: dict, path: Path) -> tuple[Gains, DisturbanceBound]:
+    ge, d = doc["gains_exact"], doc["disturbance"]
+    if not isinstance(ge, dict) or not isinstance(d, dict):
+        raise BadInputError(f"{path}: bad gains or disturbance (gains_exact and disturbance must be objects)")
     try:
-        kq = tuple(Fraction(str(doc["gains_exact"][k])) for k in GAIN_NAMES)
+        kq = tuple(parse_rational(ge.get(k), field=f"gains_exact.{k}") for k in GAIN_NAMES)
+        L = parse_number(d.get("L"), field="disturbance.L")
+        L_dot = None if d.get("L_dot") is None else parse_number(d["L_dot"], field="disturbance.L_dot")
         gains = Gains(*(float(q) for q in kq))
-        d = doc["disturbance"]
-        dist = DisturbanceBound(L=float(d["L"]), L_dot=None if d.get("L_dot") is None else float(d["L_dot"]))
-    except (KeyError, ValueError, ZeroDivisionError, TypeError, OverflowError) as exc:
+        dist = DisturbanceBound(L=L, L_dot=L_dot)
+    except (ValueError, ZeroDivisionError, TypeError, OverflowError) as exc:
         raise BadInputError(f"{path}: bad gains or disturbance ({exc})") from None
     if gains.as_fractions() != kq:
         raise BadInputError(f"{path}: gains_exact must be the decimal values of the gains")

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gainsynth._strict import load_toml
 from gainsynth.circuit.errors import CircuitError
 from gainsynth.circuit.surfaces import (
     AXIS_INDEX,
@@ -636,7 +637,7 @@ def load_circuit(name_or_path):
         except (OSError, UnicodeDecodeError) as exc:
             raise CircuitError(f"{source}: cannot read: {exc}") from exc
     try:
-        data = tomllib.loads(text)
+        data = load_toml(text, source=source)
     except tomllib.TOMLDecodeError as exc:
         raise CircuitError(f"{source}: invalid TOML: {' '.join(str(exc).split())}") from exc
     return parse_circuit(data, source)

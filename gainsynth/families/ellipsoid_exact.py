@@ -366,11 +366,6 @@ def to_jsonable(x):
 
 
 def from_jsonable(x):
-    """Inverse of :func:`to_jsonable`."""
-    if isinstance(x, dict):
-        if set(x) == {"q"}:
-            return Fraction(x["q"])
-        return {k: from_jsonable(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [from_jsonable(v) for v in x]
-    return x
+    """Inverse of :func:`to_jsonable`, strict and bounded (:func:`gainsynth._strict.rationals_from_json`)."""
+    from gainsynth._strict import rationals_from_json
+    return rationals_from_json(x, field="ellipsoid data")

@@ -24,6 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from gainsynth._strict import parse_rational, rational_matrix, rational_vector
 from gainsynth.families.base import MethodResult, Recheck, Verdict, build_options
 from gainsynth.families.ellipsoid_core import (X_EXPS_FINITE_TIME, combine, finite_time_blocks,
                                               multiplier_basis, multiplier_residual, rho_free_basis,
@@ -410,7 +411,7 @@ class FiniteTimeFamily:
         try:
             kind = data["kind"]
             if kind == "finite-time-necessary-condition":
-                k3, Ld = Fraction(data["k3"]), Fraction(data["L_dot"])
+                k3, Ld = parse_rational(data["k3"], field="k3"), parse_rational(data["L_dot"], field="L_dot")
                 if k3 != gains.as_fractions()[2] or disturbance.L_dot is None or Ld != Fraction(disturbance.L_dot):
                     return Recheck(unknown, "the data's k3 / L_dot do not match the file's gains and disturbance")
                 if k3 < Ld:
@@ -418,10 +419,13 @@ class FiniteTimeFamily:
                                    f"k3 = {k3} < L_dot = {float(Ld):.6g}: finite-time convergence is impossible")
                 return Recheck(unknown, f"k3 = {k3} >= L_dot: the necessary condition does not rule it out")
             if kind == "finite-time-lmi":
-                fr = lambda M: [[Fraction(v) for v in r] for r in M]  # noqa: E731
-                ex: dict[str, Any] = {"k": tuple(Fraction(v) for v in data["k"]), "Ldot2": Fraction(data["Ldot2"]),
-                      "P": fr(data["P"]), "tau": Fraction(data["tau"]), "eps": Fraction(data["eps"]),
-                      "N1": fr(data["N1"]), "N2": fr(data["N2"])}
+                q, n = parse_rational, len(X_EXPS_FINITE_TIME)
+                ex: dict[str, Any] = {"k": tuple(rational_vector(data["k"], field="k", length=4)),
+                      "Ldot2": q(data["Ldot2"], field="Ldot2"),
+                      "P": rational_matrix(data["P"], field="P", shape=(3, 3)),
+                      "tau": q(data["tau"], field="tau"), "eps": q(data["eps"], field="eps"),
+                      "N1": rational_matrix(data["N1"], field="N1", shape=(n, n)),
+                      "N2": rational_matrix(data["N2"], field="N2", shape=(n, n))}
         except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
             return Recheck(unknown, f"malformed finite-time data ({exc})")
         if kind != "finite-time-lmi":

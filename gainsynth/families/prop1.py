@@ -8,12 +8,12 @@ answer is rejected by the independent re-check.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from fractions import Fraction
 from typing import Any, ClassVar, Literal
 
 import numpy as np
 
 from gainsynth import patterns
+from gainsynth._strict import parse_rational, rational_vector
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import MethodResult, Recheck, Verdict, build_options
 from gainsynth.families.prop1_lmi import (P1_MARGIN, Prop1Data, Witness, descriptor_lmi, exact_structural_check,
@@ -139,8 +139,8 @@ class Prop1Family:
         if not isinstance(data, dict) or data.get("kind") != "prop1-infeasibility":
             return Recheck(unknown, "no prop1 infeasibility proof in the evidence")
         try:
-            v = [Fraction(x) for x in data["v"]]
-            gamma = Fraction(data["gamma"])
+            v = rational_vector(data["v"], field="prop1 data v")
+            gamma = parse_rational(data["gamma"], field="prop1 data gamma")
         except (KeyError, ValueError, TypeError, ZeroDivisionError) as exc:
             return Recheck(unknown, f"malformed prop1 data ({exc})")
         if len(v) != 4 or all(x == 0 for x in v):

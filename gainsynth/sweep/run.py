@@ -240,9 +240,9 @@ def _open(spec: GridSpec, out: Path, resume: bool) -> tuple[LoadedResults, bool]
     if not spec_path.exists():
         raise BadInputError(f"cannot resume: {results_path} exists but {spec_path} is missing, "
                             "so its grid is unknown")
-    import json
+    from gainsynth._strict import load_json
     try:
-        stored_json = json.loads(spec_path.read_text(encoding="utf-8"))
+        stored_json = load_json(spec_path.read_bytes(), source=str(spec_path))
     except (OSError, ValueError) as exc:
         raise BadInputError(f"cannot resume: {spec_path} is unreadable ({exc})") from None
     if not isinstance(stored_json, dict) or stored_json.get("format") != SPEC_FORMAT:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gainsynth._io import atomic_write
+from gainsynth._strict import load_json
 from gainsynth.errors import BadInputError
 from gainsynth.sweep.grid import SPEC_FILE, GridSpec
 
@@ -96,12 +97,13 @@ def load_results(path: Path, spec: GridSpec | None = None) -> LoadedResults:
             break
         raw = data[pos:nl]
         try:
-            rec = json.loads(raw)
-            if not isinstance(rec, dict) or not isinstance(rec.get("index"), int):
+            rec = load_json(raw, source="line")
+            if not isinstance(rec, dict) or not isinstance(rec.get("index"), int) or isinstance(rec["index"], bool):
                 raise ValueError("not a sweep record")
-        except (ValueError, UnicodeDecodeError):
+        except ValueError as exc:
             last = " (the last line, complete with its newline)" if nl == len(data) - 1 else ""
-            raise BadInputError(f"{path} line {lineno}{last} is corrupt: it is not a sweep record, and a crash "
+            why = f" ({str(exc).removeprefix('line: ')})" if isinstance(exc, BadInputError) else ""
+            raise BadInputError(f"{path} line {lineno}{last} is corrupt: it is not a sweep record{why}, and a crash "
                                 "of gainsynth can only leave a last line without its newline; move the file "
                                 "away or repair that line") from None
         if spec is not None:
