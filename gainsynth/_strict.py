@@ -55,6 +55,8 @@ _INT_LIMIT = 10**MAX_DIGITS
 _JSON_STRING = re.compile(r'"[^"\\]*(?:\\.[^"\\]*)*"', re.DOTALL)
 _TOML_SKIP = re.compile(r'"""(?:[^\\]|\\.)*?"""|\'\'\'.*?\'\'\'|"[^"\\\n]*(?:\\.[^"\\\n]*)*"|\'[^\'\n]*\'|#[^\n]*',
                         re.DOTALL)
+#: Superset of what ``Fraction(str)`` accepts (any digits, ``_``, ``.``, exponent, spaces).
+_NUMERIC = re.compile(r"\s*[-+]?[\d_.]+(?:[eE][-+]?[\d_]+)?(?:\s*/\s*[-+]?[\d_.]+(?:[eE][-+]?[\d_]+)?)?\s*")
 _NOT_BRACKET = re.compile(r"[^\[\]{}]+")
 _DELTA = [0] * 256
 _DELTA[ord("[")] = _DELTA[ord("{")] = 1
@@ -265,11 +267,15 @@ def load_json(text: str | bytes, *, source: str, max_bytes: int = MAX_JSON_BYTES
         raise BadInputError(f"{source}: nested too deep") from None
 
 
-def rationals_from_json(x: Any, *, field: str, max_depth: int = MAX_DEPTH, max_nodes: int = MAX_NODES) -> Any:
+def rationals_from_json(x: Any, *, field: str, max_depth: int = MAX_DEPTH, max_nodes: int = MAX_NODES,
+                        numeric_strings: bool = False) -> Any:
     """Every ``{"q": "p/q"}`` inside ``x`` as a Fraction (:func:`parse_rational`), recursively.
 
     The strict inverse of ``ellipsoid_exact.to_jsonable``: lists stay lists, dicts stay dicts,
-    other values are returned unchanged.
+    other values are returned unchanged.  That writer stores every rational as ``{"q": ...}``
+    and plain strings only for names (``3-state``), so a plain string that ``Fraction()`` could
+    read (``"1e999999999"``, which it would compute for hours) is refused unless
+    ``numeric_strings``.
 
     Parameters
     ----------
@@ -279,6 +285,8 @@ def rationals_from_json(x: Any, *, field: str, max_depth: int = MAX_DEPTH, max_n
         Name of ``x`` for the errors (the path inside is appended: ``data.tau[3].q``).
     max_depth, max_nodes : int
         Most nesting levels and most values visited.
+    numeric_strings : bool
+        Pass plain strings that look like numbers through unchanged (default: refuse them).
 
     Returns
     -------
@@ -287,7 +295,8 @@ def rationals_from_json(x: Any, *, field: str, max_depth: int = MAX_DEPTH, max_n
     Raises
     ------
     BadInputError
-        A bad rational (its path named), or ``x`` deeper or larger than the caps.
+        A bad rational or a number as a plain string (its path named), or ``x`` deeper or
+        larger than the caps.
     """
     count = [0]
 
@@ -303,6 +312,9 @@ def rationals_from_json(x: Any, *, field: str, max_depth: int = MAX_DEPTH, max_n
             return {k: walk(e, f"{path}.{k}", depth + 1) for k, e in v.items()}
         if isinstance(v, list):
             return [walk(e, f"{path}[{i}]", depth + 1) for i, e in enumerate(v)]
+        if isinstance(v, str) and not numeric_strings and _NUMERIC.fullmatch(v):
+            raise BadInputError(f"{path}: a number stored as a plain string ({_show(v)}); rationals are "
+                                '{"q": "p/q"}')
         return v
 
     return walk(x, field, 0)

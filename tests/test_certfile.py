@@ -132,3 +132,116 @@ def test_tampered_ellipsoid_certificate_fails(run_cli, tmp_path, ellipsoid_cert,
     p.write_text(json.dumps(doc))
     code, out, _ = run_cli("verify", p)
     assert code == 1 and needle in out
+
+
+# ---- strict, bounded parsing (trust issue #16): adversarial files finish, never a traceback ----------
+
+@pytest.fixture(scope="module")
+def genuine(tmp_path_factory):
+    """Genuine files: (30, 1, 0.5, 0.001) all methods; (30, 1, 5, 0.001) with a finite-time certificate."""
+    from gainsynth.cli.app import main
+    out = {}
+    for name, k in [("full", ("30", "1", "0.5", "0.001")), ("ft", ("30", "1", "5", "0.001"))]:
+        path = tmp_path_factory.mktemp("genuine") / f"{name}.json"
+        with pytest.raises(SystemExit) as exc:
+            main(["certify", "--k", *k, "--no-sim", "--save", str(path), "--json"])
+        assert exc.value.code == 0
+        out[name] = path.read_text()
+    return out
+
+
+def _forge(text, path, edit):
+    """``edit`` the document, recompute the digest (so only the parsing can refuse it), write ``path``."""
+    from gainsynth.certfile import digest
+    doc = json.loads(text)
+    edit(doc)
+    doc["digest"] = digest({k: v for k, v in doc.items() if k != "digest"})
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def _setter(*keys):
+    def make(value):
+        def edit(doc):
+            node = doc
+            for k in keys[:-1]:
+                node = node[k]
+            node[keys[-1]] = value
+        return edit
+    return make
+
+
+HUGE = ["1e999999999", "1/1e9999", "1" * 10**6]
+# (file, where, expected exit, what the one-line error / the method's re-derived detail names)
+DOS = [("full", ("gains_exact", "k1"), 2, "gains_exact.k1"),
+       ("full", ("methods", "ellipsoid", "data", "exact", "P", 0, 0, "q"), 1, "exact.P[0][0].q"),
+       ("full", ("methods", "ellipsoid", "data", "exact", "L"), 1, "exact.L: a number stored as a plain string"),
+       ("full", ("methods", "ellipsoid", "data", "exact", "k", 0), 1, "exact.k[0]: a number stored as a plain"),
+       ("full", ("methods", "prop1", "data", "v", 2), 1, "prop1 data v[2]"),
+       ("ft", ("methods", "finite-time", "data", "tau"), 1, "tau"),
+       ("ft", ("methods", "finite-time", "data", "P", 1, 1), 1, "P[1][1]"),
+       ("full", ("methods", "finite-time", "data", "k3"), 1, "k3: expected an integer or a fraction")]
+
+
+def test_huge_rationals_anywhere_finish_with_exit_2_or_the_method_unknown(genuine, tmp_path):
+    from test_strict import cli_batch
+    runs, expect = [], []
+    for i, (which, keys, code, needle) in enumerate(DOS):
+        for j, bad in enumerate(HUGE):
+            p = _forge(genuine[which], tmp_path / f"f{i}_{j}.json", _setter(*keys)(bad))
+            runs.append(["verify", p])
+            expect.append((code, needle, keys[1] if code == 1 else None))
+    for (code, out, err), (want, needle, method) in zip(cli_batch(runs, tmp_path), expect):
+        assert code == want, (needle, out, err)
+        if want == 2:
+            assert len(err.strip().splitlines()) == 1 and err.startswith("error: ") and needle in err
+        else:
+            assert not err and needle in out and "unknown" in out and "DOES NOT FOLLOW" in out, out
+
+
+def test_a_200x200_finite_time_P_rederives_unknown_without_being_read(genuine, tmp_path, run_cli):
+    p = _forge(genuine["ft"], tmp_path / "big.json",
+               _setter("methods", "finite-time", "data", "P")([["1"] * 200 for _ in range(200)]))
+    code, out, err = run_cli("verify", p)
+    assert code == 1 and not err and "expected a 3x3 matrix" in out
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (_setter("disturbance", "L")(True), "disturbance.L: expected a finite number, got True"),
+    (_setter("disturbance", "L")("0.5"), "disturbance.L: expected a finite number, got '0.5'"),
+    (_setter("disturbance", "L_dot")("2"), "disturbance.L_dot"),
+    (_setter("gains_exact", "k1")(True), "gains_exact.k1"),
+    (_setter("gains_exact", "k1")(30.0), "gains_exact.k1"),
+    (_setter("gains_exact", "k4")("1/0"), "zero denominator"),
+    (_setter("gains_exact")(["30", "1"]), "must be objects"),
+])
+def test_bools_strings_and_floats_where_the_subject_needs_numbers_are_exit_2(genuine, tmp_path, run_cli,
+                                                                              edit, needle):
+    code, _, err = run_cli("verify", _forge(genuine["full"], tmp_path / "c.json", edit))
+    assert code == 2 and len(err.strip().splitlines()) == 1 and needle in err
+
+
+def _raw(genuine):
+    return json.dumps(json.loads(genuine["full"]), indent=1)
+
+
+@pytest.mark.parametrize("mutate, needle", [
+    (lambda t: t.replace('"L": 0.6', '"L": NaN, "x": 0.6', 1), "NaN is not a JSON number (line"),
+    (lambda t: t.replace('"S_norm": ', '"S_norm": Infinity, "y": ', 1), "Infinity is not a JSON number"),
+    (lambda t: t.replace('"S_norm": ', '"S_norm": -Infinity, "y": ', 1), "-Infinity is not a JSON number"),
+    (lambda t: t.replace('"S_norm": ', '"S_norm": 1e999, "y": ', 1), "out of range"),
+    (lambda t: t.replace('"required":', '"required": "prop1", "required":', 1), "duplicate key 'required'"),
+    (lambda t: t.replace('"gamma":', '"gamma": "2", "gamma":', 1), "duplicate key 'gamma'"),
+    (lambda t: t.replace('"k1": "30"', '"k1": ' + "3" * 10**6, 1), "integer of 1000000 digits"),
+    (lambda t: '{"format": "gainsynth-certificate/1", "x": ' + "[" * 100_000 + "]" * 100_000 + "}",
+     "nested deeper than 64 levels"),
+    (lambda t: t[:-2] + " " * (20 * 2**20) + t[-2:], "too large for a certificate file"),
+    (lambda t: t.replace('"prop1"', '"prop1\udc80"', 1), "not a text (UTF-8) file"),
+])
+def test_structural_garbage_in_the_file_is_exit_2_one_line(genuine, tmp_path, run_cli, mutate, needle):
+    p = tmp_path / "c.json"
+    text = mutate(_raw(genuine))
+    p.write_bytes(text.encode("utf-8", "surrogateescape"))
+    code, _, err = run_cli("verify", p)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and needle in err, err
+    assert str(p) in err

@@ -142,6 +142,19 @@ def test_rationals_from_json_refuses_a_bad_q_naming_its_path(bad):
         rationals_from_json({"tau": [{"q": "1"}, {"q": bad}]}, field="d")
 
 
+@pytest.mark.parametrize("plain", HUGE + ["30", "-1/30", " 1 ", "1_0", "1.5", "1/1e9", "\u0663"])
+def test_rationals_from_json_refuses_numbers_stored_as_plain_strings(plain):
+    """The writer stores every rational as {"q": ...}: a number-string is a forgery that Fraction() could choke on."""
+    with pytest.raises(BadInputError, match=re.escape("d.L: a number stored as a plain string")):
+        rationals_from_json({"form": "3-state", "L": plain}, field="d")
+    assert rationals_from_json({"L": plain}, field="d", numeric_strings=True) == {"L": plain}
+
+
+def test_rationals_from_json_keeps_the_names_genuine_files_hold():
+    names = {"form": ["2-state", "3-state", "energy", "gsta", "region"], "kind": "certificate", "variant": "curve"}
+    assert rationals_from_json(names, field="d") == names
+
+
 def test_rationals_from_json_caps_depth_and_size():
     deep: object = {"q": "1"}
     for _ in range(MAX_DEPTH + 5):

@@ -368,4 +368,4 @@ def to_jsonable(x):
 def from_jsonable(x):
     """Inverse of :func:`to_jsonable`, strict and bounded (:func:`gainsynth._strict.rationals_from_json`)."""
     from gainsynth._strict import rationals_from_json
-    return rationals_from_json(x, field="ellipsoid data")
+    return rationals_from_json(x, field="exact")
