@@ -277,3 +277,28 @@ def test_results_file_with_duplicate_keys_or_nan_is_corrupt(tmp_path, line, need
     with pytest.raises(BadInputError, match=re.escape(needle)) as exc:
         load_results(p)
     assert "line 1" in str(exc.value)
+
+
+@pytest.mark.parametrize("command", ["resume", "report"])
+def test_sweep_json_with_a_duplicate_key_is_exit_2(run_cli, tmp_path, command):
+    out = tmp_path / "o"
+    args = ["sweep", "--k1", "30", "--k2", "1", "--k3", "0.5", "--k4", "0.001", "-m", "prop1", "--require", "prop1",
+            "--executor", "inline", "--no-report", "--no-progress", "--out", out]
+    assert run_cli(*args)[0] == 0
+    spec = out / "sweep.json"
+    spec.write_text(spec.read_text().replace("{", '{"format": "gainsynth-sweep/1",', 1))
+    code, _, err = run_cli(*args, "--resume") if command == "resume" else run_cli("report", out)
+    assert code == 2 and one_line_error(err, "sweep.json", "duplicate key 'format'"), err
+
+
+@pytest.mark.parametrize("field, value", [("k1", "30"), ("k3", True), ("L", "0.6"), ("L_dot", False)])
+def test_a_row_with_strings_or_bools_for_numbers_proves_nothing(field, value):
+    from gainsynth.sweep import row_verdicts
+    row = {"gains": {"k1": 30.0, "k2": 1.0, "k3": 0.5, "k4": 0.001}, "disturbance": {"L": 0.6, "L_dot": 2.1},
+           "methods": {"prop1": {"verdict": "infeasible",
+                                 "certificate": {"kind": "prop1-infeasibility", "v": ["1", "-1/30", "50/3", "140/3"],
+                                                 "gamma": "1"}}}}
+    assert row_verdicts(row)["prop1"].verdict == "infeasible"            # the genuine row re-derives
+    (row["gains"] if field.startswith("k") else row["disturbance"])[field] = value
+    v = row_verdicts(row)["prop1"]
+    assert v.verdict == "unknown" and "malformed" in v.detail

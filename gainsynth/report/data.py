@@ -1,7 +1,6 @@
 """Sweep records arranged for the report: loading, re-derived verdicts, the n-d grid, projections."""
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -9,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from gainsynth._strict import load_json
 from gainsynth.errors import BadInputError
 from gainsynth.sweep import RESULTS_FILE, SPEC_FILE, Axis, GridSpec, load_results
 from gainsynth.sweep.evidence import RowVerdict, row_verdicts
@@ -52,7 +52,7 @@ def load_sweep(out: Path) -> tuple[GridSpec, list[dict]]:
     if not spec_path.exists():
         raise BadInputError(f"{out} is not a sweep directory: {SPEC_FILE} is missing")
     try:
-        spec = GridSpec.from_json(json.loads(spec_path.read_text(encoding="utf-8")))
+        spec = GridSpec.from_json(load_json(spec_path.read_bytes(), source=SPEC_FILE))
     except (OSError, ValueError) as exc:
         raise BadInputError(f"cannot read {spec_path}: {exc}") from None
     loaded = load_results(out / RESULTS_FILE, spec)

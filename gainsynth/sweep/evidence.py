@@ -231,14 +231,17 @@ def row_verdicts(row: dict) -> dict[str, RowVerdict]:
     dict
         JSON key of the method (``finite_time``) -> :class:`RowVerdict`.
     """
+    from gainsynth._strict import parse_number
     from gainsynth.gains import DisturbanceBound, Gains
 
     out: dict[str, RowVerdict] = {}
     gains = dist = None
     try:
         g, d = row["gains"], row["disturbance"]
-        gains = Gains(*(float(g[n]) for n in ("k1", "k2", "k3", "k4")))
-        dist = DisturbanceBound(L=float(d["L"]), L_dot=None if d.get("L_dot") is None else float(d["L_dot"]))
+        num = parse_number
+        gains = Gains(*(num(g[n], field=f"gains.{n}") for n in ("k1", "k2", "k3", "k4")))
+        dist = DisturbanceBound(L=num(d["L"], field="disturbance.L"),
+                                L_dot=None if d.get("L_dot") is None else num(d["L_dot"], field="disturbance.L_dot"))
     except Exception:  # noqa: BLE001 - a row without valid gains proves nothing
         gains = None
     for key, name in _family_names(row).items():

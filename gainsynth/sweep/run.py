@@ -242,7 +242,7 @@ def _open(spec: GridSpec, out: Path, resume: bool) -> tuple[LoadedResults, bool]
                             "so its grid is unknown")
     from gainsynth._strict import load_json
     try:
-        stored_json = load_json(spec_path.read_bytes(), source=str(spec_path))
+        stored_json = load_json(spec_path.read_bytes(), source=SPEC_FILE)
     except (OSError, ValueError) as exc:
         raise BadInputError(f"cannot resume: {spec_path} is unreadable ({exc})") from None
     if not isinstance(stored_json, dict) or stored_json.get("format") != SPEC_FORMAT:

@@ -173,7 +173,7 @@ def write_json(path: Path, obj: dict) -> None:
 def stored_fingerprint(spec_path: Path) -> str | None:
     """The fingerprint recorded in a ``sweep.json`` (None when unreadable)."""
     try:
-        value = json.loads(spec_path.read_text(encoding="utf-8")).get("fingerprint")
+        value = load_json(spec_path.read_bytes(), source=SPEC_FILE).get("fingerprint")
     except (OSError, ValueError, AttributeError):
         return None
     return value if isinstance(value, str) else None
