@@ -20,7 +20,7 @@ The limits, against what genuine files contain (measured on certificates of ever
   1000 is 5.7x that, and 1000-digit arithmetic costs microseconds;
 * largest file 44 kB (a region chain), deepest nesting 11, most nodes 794;
   :data:`MAX_JSON_BYTES` = 8 MiB (about 190x; the worst document of that size, millions of
-  ``[]``, parses in about 2 s into about 200 MB), :data:`MAX_DEPTH` = 64 (far below Python's
+  ``[]``, is refused or parsed in about 3 s, into about 200 MB), :data:`MAX_DEPTH` = 64 (far below Python's
   recursion limit), :data:`MAX_NODES` = 100 000 (about 125x).
 """
 from __future__ import annotations
