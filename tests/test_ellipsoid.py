@@ -6,7 +6,6 @@ import pytest
 
 from gainsynth.closed_loop import rhs
 from gainsynth.families.ellipsoid import EllipsoidCertificate, EllipsoidFamily
-from gainsynth.families.schema import CertificateDataError
 from gainsynth.families.ellipsoid_registry import FORMS, recheck
 from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_forms,
                                               multiplier_basis, multiplier_residual)
@@ -108,8 +107,8 @@ def test_tampered_certificate_fails(paper):
     assert not verify_exact_data(bad).passed
     P = [row[:] for row in ex["P"]]
     P[0][2] = P[0][2] * 2                  # an asymmetric P is malformed data, not a certificate
-    with pytest.raises(CertificateDataError, match="P must be symmetric"):
-        verify_exact_data(dict(ex, P=P))
+    rep = verify_exact_data(dict(ex, P=P))
+    assert not rep.passed and "P must be symmetric" in rep.failures[0]
     bad2 = dict(ex, alpha1=ex["alpha1"] * 50)
     assert not verify_exact_data(bad2).passed
     N1 = [row[:] for row in ex["N1"]]

@@ -12,6 +12,7 @@ from gainsynth.families.ellipsoid_gsta import GSTA
 from gainsynth.families.ellipsoid_gsta2 import GSTA_CURVE
 from gainsynth.families.ellipsoid_region import RegionForm
 from gainsynth.families.ellipsoid_whole_space import ENERGY, THREE_STATE, TWO_STATE
+from gainsynth.families.schema import CertificateDataError
 
 __all__ = ["FORMS", "FORM_NAMES", "REGION", "form_named", "stored_form_name", "recheck"]
 
@@ -39,5 +40,11 @@ def stored_form_name(data: dict) -> object:
 
 def recheck(form: EllipsoidForm, ex: dict) -> CheckReport:
     """Re-check complete exact data the way a file is re-checked: rebuild it from the gains, L and
-    the form's free variables alone, then verify the rebuilt data."""
-    return form.verify(form.rebuild(form.free_variables(ex), tuple(ex["k"]), ex["L"]))
+    the form's free variables alone, then verify the rebuilt data.  A candidate whose data a file
+    could not carry (off its form's schema, e.g. a rational over the digit cap) fails: nobody could
+    re-check it."""
+    try:
+        rebuilt = form.rebuild(form.free_variables(ex), tuple(ex["k"]), ex["L"])
+    except CertificateDataError as exc:
+        return CheckReport.refused(str(exc), form.exact_margin, form.float_margin)
+    return form.verify(rebuilt)

@@ -8,10 +8,10 @@ file: exit 2) naming the field.
 """
 from __future__ import annotations
 
-import re
 from fractions import Fraction
 from typing import Any
 
+from gainsynth._strict import parse_rational
 from gainsynth.errors import BadInputError
 
 __all__ = ["CertificateDataError", "Schema", "MAX_ITEMS"]
@@ -83,21 +83,15 @@ class Schema:
                                 "(derived quantities are never taken from a file)")
 
 
-#: A rational written as text: an integer or integer/integer, at most this many digits each.
-MAX_DIGITS = 1000
-_RATIONAL_TEXT = re.compile(rf"[+-]?[0-9]{{1,{MAX_DIGITS}}}(/[0-9]{{1,{MAX_DIGITS}}})?")
-
-
 def _rational(v: Any, where: str) -> Fraction:
-    if isinstance(v, str):
-        if not _RATIONAL_TEXT.fullmatch(v):
-            raise CertificateDataError(f"{where} must be a rational p/q with at most {MAX_DIGITS} digits each, "
-                                       f"got {v[:40]!r}")
-        return Fraction(v)     # bounded: the pattern admits no exponent and a capped number of digits
-    if isinstance(v, bool) or not isinstance(v, (int, Fraction)):
+    """A stored rational: an int, a decoded ``{"q": ...}`` or ``p/q`` text, within ``_strict``'s caps."""
+    if isinstance(v, bool) or not isinstance(v, (int, str, Fraction)):
         raise CertificateDataError(f"{where} must be a rational ({{\"q\": \"p/q\"}} or an integer), got "
-                            f"{type(v).__name__}")
-    return Fraction(v)
+                                   f"{type(v).__name__}")
+    try:
+        return parse_rational(v, field=where)
+    except BadInputError as exc:
+        raise CertificateDataError(str(exc)) from None
 
 
 def _equal(stored: Any, derived: Any) -> bool:
