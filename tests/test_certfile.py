@@ -172,18 +172,19 @@ def _setter(*keys):
 
 
 HUGE = ["1e999999999", "1/1e9999", "1" * 10**6]
-# (file, where, expected exit, what the one-line error / the method's re-derived detail names)
+# (file, where, expected exit, what the one-line error names): a malformed value anywhere is malformed
+# input (exit 2), inside a method's data too
 DOS = [("full", ("gains_exact", "k1"), 2, "gains_exact.k1"),
-       ("full", ("methods", "ellipsoid", "data", "exact", "P", 0, 0, "q"), 1, "exact.P[0][0].q"),
-       ("full", ("methods", "ellipsoid", "data", "exact", "L"), 1, "exact.L: a number stored as a plain string"),
-       ("full", ("methods", "ellipsoid", "data", "exact", "k", 0), 1, "exact.k[0]: a number stored as a plain"),
-       ("full", ("methods", "prop1", "data", "v", 2), 1, "prop1 data v[2]"),
-       ("ft", ("methods", "finite-time", "data", "tau"), 1, "tau"),
-       ("ft", ("methods", "finite-time", "data", "P", 1, 1), 1, "P[1][1]"),
-       ("full", ("methods", "finite-time", "data", "k3"), 1, "k3: expected an integer or a fraction")]
+       ("full", ("methods", "ellipsoid", "data", "exact", "P", 0, 0, "q"), 2, "exact.P[0][0].q"),
+       ("full", ("methods", "ellipsoid", "data", "exact", "L"), 2, "exact.L: a number stored as a plain string"),
+       ("full", ("methods", "ellipsoid", "data", "exact", "alpha1"), 2, "exact.alpha1: a number stored as a plain"),
+       ("full", ("methods", "prop1", "data", "v", 2), 2, "prop1.v[2]"),
+       ("ft", ("methods", "finite-time", "data", "tau"), 2, "tau"),
+       ("ft", ("methods", "finite-time", "data", "P", 1, 1), 2, "P[1][1]"),
+       ("full", ("methods", "finite-time", "data", "k3"), 2, "k3: expected an integer or a fraction")]
 
 
-def test_huge_rationals_anywhere_finish_with_exit_2_or_the_method_unknown(genuine, tmp_path):
+def test_huge_rationals_anywhere_finish_with_exit_2(genuine, tmp_path):
     from test_strict import cli_batch
     runs, expect = [], []
     for i, (which, keys, code, needle) in enumerate(DOS):
@@ -199,11 +200,11 @@ def test_huge_rationals_anywhere_finish_with_exit_2_or_the_method_unknown(genuin
             assert not err and needle in out and "unknown" in out and "DOES NOT FOLLOW" in out, out
 
 
-def test_a_200x200_finite_time_P_rederives_unknown_without_being_read(genuine, tmp_path, run_cli):
+def test_a_200x200_finite_time_P_is_refused_without_being_read(genuine, tmp_path, run_cli):
     p = _forge(genuine["ft"], tmp_path / "big.json",
                _setter("methods", "finite-time", "data", "P")([["1"] * 200 for _ in range(200)]))
     code, out, err = run_cli("verify", p)
-    assert code == 1 and not err and "expected a 3x3 matrix" in out
+    assert code == 2 and "finite-time.P must be a 3x3 matrix" in err and len(err.strip().splitlines()) == 1
 
 
 @pytest.mark.parametrize("edit, needle", [

@@ -262,7 +262,7 @@ def test_sweep_resume_on_poisoned_rows_finishes_and_rederives_unknown(run_cli, t
         summary = json.loads(stdout)
         assert summary["verdicts"] == {"prop1": {"contradicted": 1}}
         v = row_verdicts(json.loads((out / "results.jsonl").read_text()))["prop1"]   # finished above: no hang
-        assert v.verdict == "unknown" and "prop1 data v[0]" in v.detail
+        assert v.verdict == "unknown" and "prop1.v[0]" in v.detail
 
 
 @pytest.mark.parametrize("line, needle", [

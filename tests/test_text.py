@@ -80,7 +80,7 @@ def _assert_terminal_safe(out: str, limit: int = 20_000):
 def test_verify_of_a_verdict_that_repaints_the_line(tmp_path, run_cli, genuine_doc):
     doc = json.loads(json.dumps(genuine_doc))
     doc["methods"]["prop1"]["verdict"] = HOSTILE
-    doc["methods"]["prop1"]["reason"] = "r" * 10_000_000
+    doc["methods"]["prop1"]["reason"] = "r" * 5_000_000      # under the 8 MiB file cap (a larger file is exit 2)
     path = _write(tmp_path, doc)
     code, out, err = run_cli("verify", path)
     assert code == 1 and "certificate NOT valid" in out
