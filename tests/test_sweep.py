@@ -61,7 +61,7 @@ class FakeFamily:
 
     def verify_data(self, data, gains, disturbance):
         """Re-derive the verdict from the data alone: certified (infeasible) only if it is for these
-        gains and L and the margin says so."""
+        gains and L and the margin says so; a certified re-check derives S_norm and Z_norm itself."""
         k1, _k2, k3, _k4 = gains.as_tuple()
         kind = data.get("kind") if isinstance(data, dict) else None
         if kind not in ("fake-certificate", "fake-infeasibility"):
@@ -70,7 +70,11 @@ class FakeFamily:
             return Recheck(Verdict.UNKNOWN, "the data is for other gains or another L")
         margin = k1 * k3 - 4 * disturbance.L
         if kind == "fake-certificate":
-            return Recheck(Verdict.CERTIFIED if margin > 0.5 else Verdict.UNKNOWN, f"margin k1 k3 - 4 L = {margin:.4g}")
+            if margin <= 0.5:
+                return Recheck(Verdict.UNKNOWN, f"margin k1 k3 - 4 L = {margin:.4g}")
+            # the bounds re-derived from the data (what reports show), as a real family's re-check does
+            return Recheck(Verdict.CERTIFIED, f"margin k1 k3 - 4 L = {margin:.4g}",
+                           {"S_norm": disturbance.L**2 / (k1 * k3), "Z_norm": disturbance.L / math.sqrt(k3)})
         return Recheck(Verdict.INFEASIBLE if margin <= 0 else Verdict.UNKNOWN, f"margin k1 k3 - 4 L = {margin:.4g}")
 
     def explain(self, gains, disturbance, options):

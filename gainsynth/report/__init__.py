@@ -9,7 +9,7 @@ torn last line is ignored, nothing is modified) and writes
     the same content, with the PNGs next to it in ``OUT/``;
 ``results.csv``
     one row per computed point: its gains, disturbance and every method's
-    re-derived verdict, stored (claimed) verdict and key numbers;
+    re-derived verdict, stored (claimed) verdict and re-derived bounds;
 ``region_<a>_<b>.png`` / ``bounds_<a>_<b>.png``
     for every pair of swept quantities: the verdict of every method, and the
     certified ||S|| and ||Z|| bounds (for methods that report them).
@@ -24,7 +24,11 @@ gains and disturbance bounds in its subtitle.
 Evidence decides, never a label: every verdict shown is re-derived from the
 row's stored certificate data by :func:`gainsynth.sweep.evidence.row_verdicts`;
 a row whose stored verdict its evidence does not support is drawn and listed
-as *contradicted* (a failure), never believed.
+as *contradicted* (a failure), never believed.  Likewise every number (tables,
+heatmaps, CSV) is the bound the re-check derived from the certificate
+(:attr:`gainsynth.sweep.evidence.RowVerdict.bounds`), shown only where the verdict
+re-derives certified; a row's stored flat ``S_norm``/``Z_norm`` is never read, and
+one tighter than the re-derived bound makes that verdict *contradicted* too.
 """
 from __future__ import annotations
 
@@ -77,7 +81,8 @@ class ReportFiles:
     n_records: int = 0
     n_points: int = 0
     projection: str = ""
-    #: (key, method, stored verdict, re-derived verdict, detail) of every contradicted verdict
+    #: (key, method, stored claim, re-derived verdict, detail) of every contradicted verdict; the
+    #: stored claim names any stored bound tighter than the re-derived one (``certified (S_norm = 1e-12)``)
     contradicted: list[tuple[str, str, str, str, str]] = field(default_factory=list)
     #: rows whose required method's evidence proves certified
     passed: int = 0
@@ -153,7 +158,7 @@ def _build(out: Path, spec: GridSpec, records: list[dict], sl: dict[str, float],
     atomic_write(md_path, _markdown(sections, figures))
     atomic_write(html_path, _html(sections, figures))
     return ReportFiles(html_path, md_path, csv_path, fig_paths, len(records), spec.n_points, projection,
-                       [(r["key"], v.method, v.claimed, v.verdict, v.detail) for r, v in contradictions(records)],
+                       [(r["key"], v.method, v.claim, v.verdict, v.detail) for r, v in contradictions(records)],
                        sum(row_passed(r, spec.require, checked(r)) for r in records))
 
 
@@ -165,7 +170,7 @@ def _sections(spec, records, summary, best_method, best, projection) -> dict:
     fixed_txt = ", ".join(f"{a.name} = {a.values[0]:.6g}" for a in fixed)
     summary_rows = [[r["method"], str(r["certified"]), str(r["infeasible"]), str(r["unknown"]), str(r["error"]),
                      str(r["not computed"]), str(r["contradicted"]), _fmt(r["mean seconds"])] for r in summary]
-    bad = [[str(r["index"]), r["key"], v.method, v.claimed, v.verdict, v.detail] for r, v in contradictions(records)]
+    bad = [[str(r["index"]), r["key"], v.method, v.claim, v.verdict, v.detail] for r, v in contradictions(records)]
     best_cols = list(best[0].keys()) if best else []
     best_rows = [[str(i + 1)] + [_fmt(row.get(c)) for c in best_cols] for i, row in enumerate(best)]
     return {
@@ -175,13 +180,15 @@ def _sections(spec, records, summary, best_method, best, projection) -> dict:
         "grid": (["quantity", "range", "kind", "points", "values"], grid_rows),
         "summary": (["method", "certified", "infeasible", "unknown", "error", "not computed",
                      "contradicted", "mean s/point"], summary_rows),
-        "contradicted": (["index", "key", "method", "stored verdict", "evidence proves", "re-check"], bad),
+        "contradicted": (["index", "key", "method", "stored claim", "evidence proves", "re-check"], bad),
         "best_method": best_method,
         "best": (["#"] + best_cols, best_rows),
         "projection": projection,
         "legend": ("Every verdict is re-derived from the certificate data stored in its row, never read off "
-                   "the stored label.  Colours: green = certified, red = infeasible, yellow = unknown (no verdict, "
-                   "e.g. solver inaccurate), purple = error, black = stored verdict contradicted by its evidence, "
+                   "the stored label, and every bound shown is the one its re-check derived from that "
+                   "certificate, never a number stored in the row.  Colours: green = certified, red = infeasible, "
+                   "yellow = unknown (no verdict, e.g. solver inaccurate), purple = error, black = stored verdict "
+                   "(or bound) contradicted by its evidence, "
                    "light grey = not computed yet.  Bound heatmaps: darker = "
                    "larger bound, grey = not certified, red outline = smallest bound."),
     }

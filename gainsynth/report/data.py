@@ -83,16 +83,30 @@ def contradictions(records: Sequence[dict]) -> list[tuple[dict, RowVerdict]]:
 
 
 def _number(rec: dict, method: str, name: str) -> float:
-    v = rec.get("methods", {}).get(_method_key(method), {}).get(name)
-    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else math.nan
+    """Bound ``name`` of ``method`` as its re-check derived it; NaN unless the verdict shown is certified.
+
+    A row's stored flat copy of the number is never read: it is only a claim
+    (:attr:`gainsynth.sweep.evidence.RowVerdict.bounds`; a stored copy tighter than
+    the re-derived value makes the verdict ``contradicted``, so nothing is shown).
+    """
+    v = checked(rec).get(_method_key(method))
+    if v is None or v.shown != "certified":
+        return math.nan
+    return v.bounds.get(name, math.nan)
+
+
+def _seconds(rec: dict, method: str) -> float:
+    """The stored run time of ``method`` on the row (a measurement, not a claim about stability)."""
+    v = rec.get("methods", {}).get(_method_key(method), {})
+    v = v.get("seconds") if isinstance(v, dict) else None
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else math.nan
 
 
 def bound_methods(spec: GridSpec, records: Sequence[dict]) -> list[str]:
-    """Methods that reported an ||S|| or ||Z|| bound on at least one certified point."""
+    """Methods whose re-check derived an ||S|| or ||Z|| bound on at least one certified point."""
     out = []
     for m in spec.methods:
-        if any(_verdict(r, m) == "certified" and any(math.isfinite(_number(r, m, f)) for f, _ in BOUND_FIELDS)
-               for r in records):
+        if any(math.isfinite(_number(r, m, f)) for r in records for f, _ in BOUND_FIELDS):
             out.append(m)
     return out
 
@@ -151,13 +165,16 @@ class Grid:
                 codes[idx] = VERDICT_STYLE.get(_verdict(self.records[r_i], method), VERDICT_STYLE["error"])[0]
         return codes
 
-    def numbers(self, method: str, name: str, certified_only: bool = True) -> np.ndarray:
+    def numbers(self, method: str, name: str) -> np.ndarray:
+        """Bound ``name`` of ``method`` on the grid, as re-derived from each row's certificate.
+
+        NaN where the point is not computed or its verdict does not re-derive certified
+        (a stored flat number is never read; see :func:`_number`).
+        """
         vals = np.full(self.record_at.shape, np.nan)
         for idx, r_i in np.ndenumerate(self.record_at):
             if r_i >= 0:
-                rec = self.records[r_i]
-                if not certified_only or _verdict(rec, method) == "certified":
-                    vals[idx] = _number(rec, method, name)
+                vals[idx] = _number(self.records[r_i], method, name)
         return vals
 
     def project(self, arr: np.ndarray, keep: tuple[int, int] | tuple[int], slice_at: dict[str, float],

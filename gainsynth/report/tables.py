@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from gainsynth.report.data import _method_key, _number, _verdict, bound_methods, checked
+from gainsynth.report.data import BOUND_FIELDS, _method_key, _number, _seconds, _verdict, bound_methods, checked
 from gainsynth.sweep import DIMENSIONS, GAIN_NAMES, GridSpec
 from gainsynth.sweep.evidence import row_passed
 from gainsynth._io import atomic_write
@@ -25,7 +25,7 @@ def verdict_summary(spec: GridSpec, records: Sequence[dict]) -> list[dict]:
         for r in records:
             v = _verdict(r, m)
             counts[v if v in counts else "error"] += 1
-            s = _number(r, m, "seconds")
+            s = _seconds(r, m)
             if math.isfinite(s):
                 secs.append(s)
         rows.append({"method": m, **counts, "not computed": spec.n_points - len(records),
@@ -33,12 +33,24 @@ def verdict_summary(spec: GridSpec, records: Sequence[dict]) -> list[dict]:
     return rows
 
 
+def _bound_names(records: Sequence[dict], method: str) -> list[str]:
+    """Names of the bounds ``method``'s re-checks derived on ``records`` (``S_norm``, ``Z_norm`` first)."""
+    names = [f for f, _ in BOUND_FIELDS]
+    for r in records:
+        v = checked(r).get(_method_key(method))
+        names += [k for k in (v.bounds if v is not None else {}) if k not in names]
+    return [n for n in names if any(math.isfinite(_number(r, method, n)) for r in records)]
+
+
 def best_gain_sets(spec: GridSpec, records: Sequence[dict], n: int = 10) -> tuple[str | None, list[dict]]:
     """The ``n`` certified points with the smallest ||S|| bound (then ||Z||).
 
-    Ranks by the required method when it reports bounds, otherwise by the
-    first method that does; with no bounds anywhere, lists certified points
-    of the required method in grid order.  Returns ``(method, rows)``.
+    Ranks by the required method when its re-checks derive bounds, otherwise by
+    the first method whose do; with no bounds anywhere, lists certified points
+    of the required method in grid order.  Every number is the one re-derived
+    from the row's certificate (:func:`gainsynth.report.data._number`), and the
+    other methods' columns show their re-derived verdicts, never a stored label.
+    Returns ``(method, rows)``.
     """
     bms = bound_methods(spec, records)
     method = spec.require if spec.require in bms else (bms[0] if bms else spec.require)
@@ -49,25 +61,18 @@ def best_gain_sets(spec: GridSpec, records: Sequence[dict], n: int = 10) -> tupl
         return (s if math.isfinite(s) else math.inf, z if math.isfinite(z) else math.inf, r["index"])
 
     cert.sort(key=key)
+    shown = {m: _bound_names(cert, m) for m in spec.methods}
     rows = []
     for r in cert[:n]:
         row = {**{g: r["gains"][g] for g in GAIN_NAMES}, "L": r["disturbance"]["L"],
                "L_dot": r["disturbance"]["L_dot"]}
-        entry = r["methods"].get(_method_key(method), {})
-        for f in ("S_norm", "Z_norm", "S_bound_kind"):
-            if entry.get(f) is not None:
-                row[f] = entry[f]
-        slack = entry.get("min_float_slack", entry.get("float_margin"))
-        if slack is not None:
-            row["re-check slack"] = slack
-        if entry.get("exact") is not None:
-            row["exact"] = entry["exact"]
-        for m in spec.methods:                       # other methods' headline numbers
-            other = r["methods"].get(_method_key(m), {})
+        for f in shown[method]:
+            row[f] = _number(r, method, f)
+        for m in spec.methods:                       # other methods: re-derived verdict and bounds
             if m != method:
-                row[f"{m}"] = other.get("verdict", "—")
-                if other.get("T_bound") is not None:
-                    row[f"{m} T_bound"] = other["T_bound"]
+                row[m] = _verdict(r, m)
+                for f in shown[m]:
+                    row[f"{m} {f}"] = _number(r, m, f)
         rows.append(row)
     return (method if cert else None), rows
 
@@ -76,19 +81,17 @@ def write_csv(path: Path, spec: GridSpec, records: Sequence[dict]) -> None:
     """``results.csv``: index, key, the six quantities, ``passed``, then ``method.field`` columns.
 
     ``passed`` and ``method.verdict`` are re-derived from the evidence
-    (``contradicted`` when the stored verdict is not supported);
-    ``method.claimed`` is the stored verdict and ``method.evidence`` what the
-    re-check found.  The certificate data itself stays in ``results.jsonl``.
+    (``contradicted`` when a stored verdict or bound is not supported);
+    ``method.claimed`` is the stored claim and ``method.evidence`` what the
+    re-check found.  The bound columns (``method.S_norm``, ...) hold the bounds
+    the re-check derived itself, empty unless the verdict re-derives certified; a
+    row's stored copies of them, and its other stored numbers, are claims and are
+    not copied (they stay in ``results.jsonl``).  ``method.seconds`` is the
+    stored run time, ``method.reason`` the stored reason.
     """
-    fields_by_method: dict[str, list[str]] = {}
-    for m in spec.methods:
-        seen: list[str] = ["verdict", "claimed", "evidence"]
-        for r in records:
-            for k in r.get("methods", {}).get(_method_key(m), {}):
-                if k not in seen and k not in ("reason", "certificate"):
-                    seen.append(k)
-        seen.append("reason")
-        fields_by_method[m] = seen
+    bounds_by_method = {m: _bound_names(records, m) for m in spec.methods}
+    fields_by_method = {m: ["verdict", "claimed", "evidence", *bounds_by_method[m], "seconds", "reason"]
+                        for m in spec.methods}
     header = ["index", "key", *DIMENSIONS, "passed"] + [f"{m}.{f}" for m in spec.methods for f in fields_by_method[m]]
     buf = io.StringIO(newline="")
     w = csv.writer(buf)
@@ -97,11 +100,18 @@ def write_csv(path: Path, spec: GridSpec, records: Sequence[dict]) -> None:
         vals = {**r["gains"], **r["disturbance"]}
         row = [r["index"], r["key"], *(vals[d] for d in DIMENSIONS), row_passed(r, spec.require, checked(r))]
         for m in spec.methods:
-            entry = dict(r.get("methods", {}).get(_method_key(m), {}))
+            stored = r.get("methods", {}).get(_method_key(m), {})
+            stored = stored if isinstance(stored, dict) else {}
             v = checked(r).get(_method_key(m))
-            entry["claimed"] = entry.get("verdict")
-            entry["verdict"] = "missing" if v is None else v.shown
-            entry["evidence"] = "" if v is None else v.detail
+            secs = _seconds(r, m)
+            entry: dict[str, Any] = {"claimed": None if v is None else v.claim,
+                                     "verdict": "missing" if v is None else v.shown,
+                                     "evidence": "" if v is None else v.detail,
+                                     "seconds": secs if math.isfinite(secs) else None,
+                                     "reason": stored.get("reason")}
+            for f in bounds_by_method[m]:
+                x = _number(r, m, f)
+                entry[f] = x if math.isfinite(x) else None
             row += ["" if entry.get(f) is None else entry.get(f) for f in fields_by_method[m]]
         w.writerow(row)
     atomic_write(path, buf.getvalue())

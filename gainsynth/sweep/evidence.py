@@ -16,8 +16,15 @@ Rules of :func:`row_verdicts` (per method of a row):
 * no data and the claim is ``unknown``: it stands (it claims nothing);
 * ``error``: the method raised; nothing to re-check.
 
+A re-derivation that proves ``certified`` also derives the method's bounds itself
+(:attr:`gainsynth.families.base.Recheck.bounds`, e.g. the ellipsoid's ``S_norm``
+and ``Z_norm`` from the checked P); those are the only numbers a report shows
+(:attr:`RowVerdict.bounds`).  A row's flat copies of them are only claims.
+
 A row whose stored verdict differs from the re-derived one is *contradicted*
-and shown as a failure.
+and shown as a failure; so is a row whose stored flat bound is tighter than the
+bound its certificate proves by more than rounding (:data:`BOUND_REL_TOL`):
+it claims more than its evidence supports.
 
 This module is also the one place the sweep and ``gainsynth check`` call
 :func:`gainsynth.pipeline.run_methods` (:func:`certify_point`).
@@ -29,10 +36,10 @@ import json
 import math
 import threading
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["MAX_STR", "RowVerdict", "certify_point", "key_numbers", "rederive",
+__all__ = ["BOUND_REL_TOL", "MAX_STR", "RowVerdict", "certify_point", "key_numbers", "rederive",
            "row_passed", "row_verdicts"]
 
 #: Evidence sub-dictionaries whose scalar entries are flattened into a record.
@@ -40,9 +47,12 @@ _FLATTEN = ("bounds", "verification")
 #: Longest string evidence value copied into a record.
 MAX_STR = 200
 _SKIP = object()
+#: Relative rounding allowed between a row's stored flat bound and the re-derived one: a stored
+#: bound below ``(1 - BOUND_REL_TOL) * re-derived`` claims more than the certificate proves.
+BOUND_REL_TOL = 1e-8
 _CERTIFY_LOCK = threading.Lock()
 #: Re-derivations done in this process: sha256 of (method, data, gains, disturbance) -> result.
-_REDERIVED: dict[str, tuple[str, str]] = {}
+_REDERIVED: dict[str, tuple[str, str, dict[str, float]]] = {}
 
 
 # ----------------------------------------------------------------------------- certify (the one call site)
@@ -150,6 +160,13 @@ class RowVerdict:
         True when certificate data was re-checked.
     detail : str
         What the re-check found (or why nothing was re-checked).
+    bounds : dict of str to float
+        The bounds the re-check derived itself from the certificate it proved
+        (:attr:`gainsynth.families.base.Recheck.bounds`); empty unless ``verdict`` is
+        ``certified``.  The only numbers a report shows for the method.
+    conflicts : tuple of str
+        Stored flat numbers tighter than the re-derived bounds (each as ``"S_norm = 1e-12"``);
+        any makes the verdict :attr:`contradicted`.
     """
 
     method: str
@@ -157,20 +174,38 @@ class RowVerdict:
     verdict: str
     checked: bool
     detail: str
+    bounds: dict[str, float] = field(default_factory=dict)
+    conflicts: tuple[str, ...] = ()
 
     @property
     def contradicted(self) -> bool:
-        """True when the stored verdict is not the one its evidence supports."""
-        return self.claimed != self.verdict
+        """True when the stored verdict, or a stored bound, is not one its evidence supports."""
+        return self.claimed != self.verdict or bool(self.conflicts)
 
     @property
     def shown(self) -> str:
         """What a report shows: the re-derived verdict, or ``contradicted``."""
         return "contradicted" if self.contradicted else self.verdict
 
+    @property
+    def claim(self) -> str:
+        """The stored claim as a report names it: the verdict, plus any conflicting stored bound."""
+        return self.claimed + (f" ({', '.join(self.conflicts)})" if self.conflicts else "")
 
-def rederive(method: str, data: dict, gains: Any, disturbance: Any) -> tuple[str, str]:
-    """The verdict that certificate ``data`` proves for ``gains`` and ``disturbance``, and why.
+
+def _clean_bounds(bounds: Any) -> dict[str, float]:
+    """Finite real entries of a re-check's ``bounds`` as plain floats (anything else dropped)."""
+    if not isinstance(bounds, dict):
+        return {}
+    out = {}
+    for k, v in bounds.items():
+        if isinstance(k, str) and isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+            out[k] = float(v)
+    return out
+
+
+def rederive(method: str, data: dict, gains: Any, disturbance: Any) -> tuple[str, str, dict[str, float]]:
+    """The verdict that certificate ``data`` proves for ``gains`` and ``disturbance``, why, and its bounds.
 
     Delegates to :func:`gainsynth.certfile.rederive` (the family's exact ``verify_data``, no
     solver): ``certified`` only if the certificate re-checks, ``infeasible`` only if the proof
@@ -189,18 +224,26 @@ def rederive(method: str, data: dict, gains: Any, disturbance: Any) -> tuple[str
     -------
     verdict : str
     detail : str
+    bounds : dict of str to float
+        What the re-check derived itself (:attr:`~gainsynth.families.base.Recheck.bounds`,
+        finite entries only); empty unless ``verdict`` is ``certified``.
     """
     from gainsynth.certfile import rederive as certfile_rederive
 
     try:
         check = certfile_rederive(method, data, gains, disturbance)
+        verdict = check.verdict.value
+        bounds = _clean_bounds(getattr(check, "bounds", None)) if verdict == "certified" else {}
     except Exception as exc:  # noqa: BLE001 - malformed data or an unknown family proves nothing
-        return "unknown", f"re-check raised {type(exc).__name__}: {exc}"
-    return check.verdict.value, str(check.detail)
+        return "unknown", f"re-check raised {type(exc).__name__}: {exc}", {}
+    return verdict, str(check.detail), bounds
 
 
-def _rederive_once(method: str, data: dict, gains: Any, disturbance: Any) -> tuple[str, str]:
-    """:func:`rederive`, remembered for identical evidence (a sweep's summary, then its report)."""
+def _rederive_once(method: str, data: dict, gains: Any, disturbance: Any) -> tuple[str, str, dict[str, float]]:
+    """:func:`rederive`, remembered for identical evidence (a sweep's summary, then its report).
+
+    The remembered bounds are copied out, so a caller changing them cannot change the memo.
+    """
     try:
         ident = json.dumps([method, data, gains.to_json(), disturbance.to_json()], sort_keys=True,
                            separators=(",", ":"), allow_nan=False, default=str)
@@ -209,7 +252,19 @@ def _rederive_once(method: str, data: dict, gains: Any, disturbance: Any) -> tup
     key = hashlib.sha256(ident.encode()).hexdigest()
     if key not in _REDERIVED:
         _REDERIVED[key] = rederive(method, data, gains, disturbance)
-    return _REDERIVED[key]
+    verdict, detail, bounds = _REDERIVED[key]
+    return verdict, detail, dict(bounds)
+
+
+def _conflicts(entry: dict, bounds: dict[str, float]) -> tuple[str, ...]:
+    """Stored flat numbers of ``entry`` tighter than the re-derived ``bounds`` beyond rounding."""
+    out = []
+    for name, proved in bounds.items():
+        stored = entry.get(name)
+        if isinstance(stored, (int, float)) and not isinstance(stored, bool) and math.isfinite(stored) \
+                and stored < proved - BOUND_REL_TOL * abs(proved):
+            out.append(f"{name} = {stored:.6g}")
+    return tuple(out)
 
 
 def _family_names(row: dict) -> dict[str, str]:
@@ -251,8 +306,12 @@ def row_verdicts(row: dict) -> dict[str, RowVerdict]:
         elif gains is None:
             out[key] = RowVerdict(name, claimed, "unknown", False, "the row's gains or disturbance are malformed")
         elif data is not None:
-            verdict, detail = _rederive_once(name, data, gains, dist)
-            out[key] = RowVerdict(name, claimed, verdict, True, detail)
+            verdict, detail, bounds = _rederive_once(name, data, gains, dist)
+            conflicts = _conflicts(entry, bounds)
+            if conflicts:
+                detail = (f"stored {', '.join(conflicts)} is tighter than its certificate proves "
+                          f"({', '.join(f'{k} <= {v:.6g}' for k, v in bounds.items())}); {detail}")
+            out[key] = RowVerdict(name, claimed, verdict, True, detail, bounds, conflicts)
         elif claimed == "unknown":
             out[key] = RowVerdict(name, claimed, "unknown", False, "unknown claims nothing (no evidence needed)")
         else:

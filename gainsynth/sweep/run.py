@@ -121,8 +121,9 @@ class VerdictCounts:
         Rows whose required method's evidence proves ``certified``.
     errored : int
         Rows in which some method raised.
-    contradicted : list of (key, method, claimed, re-derived)
-        Methods of rows whose stored verdict their evidence does not support.
+    contradicted : list of (key, method, claim, re-derived)
+        Methods of rows whose stored verdict, or stored bound, their evidence does not
+        support (``claim`` is :attr:`~gainsynth.sweep.evidence.RowVerdict.claim`).
     per_method : dict
         Method -> {verdict shown -> count}.
     """
@@ -155,7 +156,7 @@ def count_verdicts(spec: GridSpec, records: Sequence[dict]) -> VerdictCounts:
             counts = c.per_method.setdefault(v.method, {})
             counts[v.shown] = counts.get(v.shown, 0) + 1
             if v.contradicted:
-                c.contradicted.append((rec.get("key", "?"), v.method, v.claimed, v.verdict))
+                c.contradicted.append((rec.get("key", "?"), v.method, v.claim, v.verdict))
     return c
 
 
