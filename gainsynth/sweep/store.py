@@ -7,7 +7,11 @@ therefore leave at most a *torn* last line (one without its trailing
 newline), which :func:`load_results` detects and ``--resume`` truncates away
 and recomputes.  A complete line that is not a sweep record is *corrupt*,
 wherever it is: it was not written by a crash of this tool, so it is refused
-rather than silently dropped.
+rather than silently dropped.  So is a complete line repeating an index already
+seen (this tool writes each point once), and, when the grid is known, a line
+whose index, key or gains and disturbance are not exactly those of its grid
+point (:func:`check_point`): a row's certificate is re-checked against the gains
+the row names, so those must be the grid point's.
 
 ``OUT/sweep.json`` (the grid spec and its fingerprint) is written atomically
 through :func:`gainsynth._io.atomic_write`.  While a sweep runs it holds an
@@ -26,10 +30,10 @@ from pathlib import Path
 
 from gainsynth._io import atomic_write
 from gainsynth.errors import BadInputError
-from gainsynth.sweep.grid import SPEC_FILE, GridSpec
+from gainsynth.sweep.grid import GAIN_NAMES, SPEC_FILE, GridSpec
 
 __all__ = ["LEGACY_LOCK_FILE", "RESULTS_FILE", "SPEC_FILE", "SPEC_FORMAT", "LoadedResults", "ResultsWriter",
-           "load_results", "locked", "prepare_out", "stored_fingerprint", "truncate", "write_json"]
+           "check_point", "load_results", "locked", "prepare_out", "stored_fingerprint", "truncate", "write_json"]
 
 RESULTS_FILE = "results.jsonl"
 SPEC_FORMAT = "gainsynth-sweep/1"
@@ -44,17 +48,59 @@ class LoadedResults:
     Attributes
     ----------
     records : dict
-        index -> record (the first occurrence of each index).
+        index -> record (each index occurs once; a repeated one is refused).
     torn_offset : int or None
         Byte offset where a torn last line (no trailing newline) starts; None
         when the file ends with a complete line.
-    duplicates : int
-        Lines repeating an index already seen (ignored).
     """
 
     records: dict[int, dict]
     torn_offset: int | None = None
-    duplicates: int = 0
+
+
+def _same(stored: object, expected: float | None) -> bool:
+    """``stored`` (a JSON value) is exactly the grid's ``expected`` number (or both are None)."""
+    if expected is None or stored is None:
+        return stored is None and expected is None
+    return isinstance(stored, (int, float)) and not isinstance(stored, bool) and float(stored) == expected
+
+
+def check_point(rec: dict, spec: GridSpec, where: str) -> None:
+    """Refuse a record that is not exactly the grid point its index names.
+
+    Parameters
+    ----------
+    rec : dict
+        A record with an integer ``index``.
+    spec : GridSpec
+        The sweep's grid.
+    where : str
+        ``"FILE line N"``, the start of every message.
+
+    Raises
+    ------
+    BadInputError
+        Another grid's fingerprint, an index outside the grid, a key other than the
+        index's, or gains / disturbance other than the grid point's (exactly, as floats).
+    """
+    idx = rec["index"]
+    if rec.get("grid") != spec.fingerprint[:16]:
+        raise BadInputError(f"{where} (point {rec.get('key')!r}) is from a different grid than sweep.json; "
+                            "refusing to mix results")
+    if not 0 <= idx < spec.n_points:
+        raise BadInputError(f"{where}: index {idx} is not a point of this grid (0 to {spec.n_points - 1})")
+    point = spec.point(idx)
+    if rec.get("key") != point.key:
+        raise BadInputError(f"{where}: key {rec.get('key')!r} is not the key of index {idx} ({point.key!r})")
+    for part, names in (("gains", GAIN_NAMES), ("disturbance", ("L", "L_dot"))):
+        got = rec.get(part)
+        if not isinstance(got, dict) or set(got) != set(names):
+            raise BadInputError(f"{where}: point {point.key!r} has malformed {part} (expected {', '.join(names)})")
+        for n in names:
+            if not _same(got[n], point.values[n]):
+                raise BadInputError(f"{where}: point {point.key!r} (index {idx}) carries {n} = {got[n]!r}, but "
+                                    f"its grid point has {n} = {point.values[n]!r}; refusing a row whose "
+                                    "gains are not its point's")
 
 
 def load_results(path: Path, spec: GridSpec | None = None) -> LoadedResults:
@@ -65,8 +111,9 @@ def load_results(path: Path, spec: GridSpec | None = None) -> LoadedResults:
     path : Path
         The results file (a missing file holds no records).
     spec : GridSpec, optional
-        When given, every record must belong to it (index in range, key and
-        grid fingerprint matching); otherwise :class:`BadInputError`.
+        When given, every record must be exactly its grid point (:func:`check_point`:
+        grid fingerprint, index in range, key, gains and disturbance); otherwise
+        :class:`BadInputError`.
 
     Returns
     -------
@@ -76,7 +123,8 @@ def load_results(path: Path, spec: GridSpec | None = None) -> LoadedResults:
     ------
     BadInputError
         A complete line that is not a sweep record (corrupt: not a torn write
-        from a crash), or a record from another grid.
+        from a crash), a repeated index, or (with ``spec``) a record that is not
+        its grid point; the message names the file and line.
     """
     path = Path(path)
     if not path.exists():
@@ -87,7 +135,7 @@ def load_results(path: Path, spec: GridSpec | None = None) -> LoadedResults:
         raise BadInputError(f"cannot read {path}: {exc.strerror or exc}") from None
     out = LoadedResults({})
     pos, lineno = 0, 0
-    fp = spec.fingerprint[:16] if spec is not None else None
+    first_line: dict[int, int] = {}
     while pos < len(data):
         nl = data.find(b"\n", pos)
         lineno += 1
@@ -97,22 +145,22 @@ def load_results(path: Path, spec: GridSpec | None = None) -> LoadedResults:
         raw = data[pos:nl]
         try:
             rec = json.loads(raw)
-            if not isinstance(rec, dict) or not isinstance(rec.get("index"), int):
+            if not isinstance(rec, dict) or type(rec.get("index")) is not int:
                 raise ValueError("not a sweep record")
         except (ValueError, UnicodeDecodeError):
             last = " (the last line, complete with its newline)" if nl == len(data) - 1 else ""
             raise BadInputError(f"{path} line {lineno}{last} is corrupt: it is not a sweep record, and a crash "
                                 "of gainsynth can only leave a last line without its newline; move the file "
                                 "away or repair that line") from None
+        where = f"{path} line {lineno}"
+        if rec["index"] in first_line:
+            raise BadInputError(f"{where}: index {rec['index']} appears again (first at line "
+                                f"{first_line[rec['index']]}); each grid point is written once, so the file "
+                                "is corrupt: move it away or remove the repeated line")
         if spec is not None:
-            idx = rec["index"]
-            if rec.get("grid") != fp or not 0 <= idx < spec.n_points or rec.get("key") != spec.point(idx).key:
-                raise BadInputError(f"{path} line {lineno} (point {rec.get('key')!r}) is from a different "
-                                    "grid than sweep.json; refusing to mix results")
-        if rec["index"] in out.records:
-            out.duplicates += 1
-        else:
-            out.records[rec["index"]] = rec
+            check_point(rec, spec, where)
+        first_line[rec["index"]] = lineno
+        out.records[rec["index"]] = rec
         pos = nl + 1
     return out
 
