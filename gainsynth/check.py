@@ -35,7 +35,7 @@ from typing import Any
 from gainsynth.errors import BadInputError, GainsynthError
 from gainsynth.gains import DisturbanceBound, Gains, nonnegative, positive
 
-#: ``max_<field>`` limits: field name in the method's key numbers, method that reports it, label.
+#: ``max_<field>`` limits: name of the bound the method's re-check derives, that method, label.
 LIMITS = {
     "max_S_norm": ("S_norm", "ellipsoid", "‖S‖ bound"),
     "max_Z_norm": ("Z_norm", "ellipsoid", "‖Z‖ bound"),
@@ -309,8 +309,9 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
 def check_gainset(spec: GainSetSpec, *, min_margin: float | None = None) -> GainSetResult:
     """Re-certify one gain set and compare with its limits.
 
-    ``min_margin`` (the command line's) and the gain set's own apply
-    together: the stricter one wins.
+    Every bound in ``numbers`` or compared with a ``max_*`` limit is the one the re-check of the
+    certificate derived (``RowVerdict.bounds``); ``min_margin`` (the command line's) and the gain
+    set's own apply together: the stricter one wins.
     """
     from gainsynth.pipeline import json_key
     from gainsynth.sweep.evidence import certify_point, key_numbers, row_verdicts
@@ -337,9 +338,10 @@ def check_gainset(spec: GainSetSpec, *, min_margin: float | None = None) -> Gain
     def proved(method: str) -> bool:
         return checked[method].verdict == "certified" and not checked[method].contradicted
 
-    req = report.results[spec.require]
+    req, limited = report.results[spec.require], {f for f, _, _ in LIMITS.values()} | set(checked[spec.require].bounds)
     res.numbers = {k: v for k, v in numbers_by_method[spec.require].items()
-                   if isinstance(v, (int, float)) and not isinstance(v, bool)}
+                   if isinstance(v, (int, float)) and not isinstance(v, bool) and k not in limited}
+    res.numbers.update(checked[spec.require].bounds if proved(spec.require) else {})
     if checked[spec.require].contradicted:
         res.failures.append(f"not certified: {spec.require} says {req.verdict.value} but its certificate data "
                             f"proves {checked[spec.require].verdict}: {checked[spec.require].detail}")
@@ -348,15 +350,15 @@ def check_gainset(spec: GainSetSpec, *, min_margin: float | None = None) -> Gain
     for key, limit in spec.limits.items():
         fname, _, label = LIMITS[key]
         method = limit_source(key, spec.require)
-        v = numbers_by_method[method].get(fname)
+        v = checked[method].bounds.get(fname)
         if not proved(method):
             if method != spec.require:
                 res.failures.append(f"{key}: {method} did not certify ({checked[method].shown}), so no {label}")
             continue
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
-            res.failures.append(f"{key}: {method} reported no {fname}")
+        if v is None:
+            res.failures.append(f"{key}: re-checking {method}'s certificate derives no {fname}")
             continue
-        res.numbers[fname] = float(v)
+        res.numbers[fname] = v
         if v > limit:
             res.failures.append(f"bound exceeded: {label} {v:.6g} > {key} = {limit:.6g}")
     margins = [m for m in (min_margin, spec.min_margin) if m is not None]
