@@ -1,8 +1,9 @@
 """``gainsynth report OUT/``: heatmaps, best gain sets and verdict summary of a sweep.
 
 Exit codes: 0 report written, every stored verdict supported by its evidence; 1 report
-written, but some stored verdict is contradicted by its evidence (listed first in the
-report); 2 bad input (not a sweep directory, corrupt results, bad --slice); 3 internal error.
+written, but some stored verdict or bound is contradicted by its evidence (listed first in the
+report); 2 bad input (not a sweep directory, corrupt results -- a repeated index or a row that is
+not its grid point included --, bad --slice); 3 internal error.
 """
 from __future__ import annotations
 
@@ -23,12 +24,13 @@ def report(
 ) -> None:
     """Write OUT/report.html (self-contained), OUT/report.md (+ PNGs) and OUT/results.csv.
 
-    Every verdict shown is re-derived from the certificate data stored in its row.
+    Every verdict shown is re-derived from the certificate data stored in its row, and every
+    bound is the one that re-check derived (never a number stored in the row).
 
     \b
     Exit codes:
       0  report written, every stored verdict supported by its evidence
-      1  report written, but a stored verdict is contradicted by its evidence
+      1  report written, but a stored verdict or bound is contradicted by its evidence
       2  bad input (not a sweep directory, corrupt results.jsonl, --slice, --top)
       3  internal error
     """
