@@ -198,6 +198,9 @@ def test_row_moved_to_another_point_whole_is_a_duplicate(sweep_dir, cli):
     ({"disturbance": {"L": 1.0, "L_dot": None}}, "line 2: point 'k3=0.6' (index 1) carries L = 1.0"),
     ({"gains": {"k1": 30.0, "k2": 1.0, "k3": 0.6}}, "line 2: point 'k3=0.6' has malformed gains"),
     ({"gains": {"k1": 30.0, "k2": 1.0, "k3": True, "k4": 0.001}}, "carries k3 = True"),
+    ({"methods": ["ellipsoid"]}, "line 2: point 'k3=0.6' has malformed methods"),
+    ({"methods": {"ellipsoid": "certified"}}, "line 2: point 'k3=0.6' has malformed methods"),
+    ({"methods": {}}, "line 2: point 'k3=0.6' has malformed methods"),
 ])
 def test_key_or_index_not_matching_the_gains_is_refused(sweep_dir, cli, edit, words):
     recs = lines(sweep_dir)

@@ -81,7 +81,8 @@ def check_point(rec: dict, spec: GridSpec, where: str) -> None:
     ------
     BadInputError
         Another grid's fingerprint, an index outside the grid, a key other than the
-        index's, or gains / disturbance other than the grid point's (exactly, as floats).
+        index's, malformed method entries (not one with a verdict per grid method), or
+        gains / disturbance other than the grid point's (exactly, as floats).
     """
     idx = rec["index"]
     if rec.get("grid") != spec.fingerprint[:16]:
@@ -92,6 +93,13 @@ def check_point(rec: dict, spec: GridSpec, where: str) -> None:
     point = spec.point(idx)
     if rec.get("key") != point.key:
         raise BadInputError(f"{where}: key {rec.get('key')!r} is not the key of index {idx} ({point.key!r})")
+    from gainsynth.pipeline import json_key
+
+    methods, expected = rec.get("methods"), {json_key(m) for m in spec.methods}
+    if not isinstance(methods, dict) or set(methods) != expected or not all(
+            isinstance(e, dict) and isinstance(e.get("verdict"), str) for e in methods.values()):
+        raise BadInputError(f"{where}: point {point.key!r} has malformed methods (expected an entry with a "
+                            f"verdict for each of {', '.join(sorted(expected))})")
     for part, names in (("gains", GAIN_NAMES), ("disturbance", ("L", "L_dot"))):
         got = rec.get(part)
         if not isinstance(got, dict) or set(got) != set(names):
