@@ -65,7 +65,8 @@ def _same(stored: object, expected: float | None) -> bool:
     return isinstance(stored, (int, float)) and not isinstance(stored, bool) and float(stored) == expected
 
 
-def check_point(rec: dict, spec: GridSpec, where: str) -> None:
+def check_point(rec: dict, spec: GridSpec, where: str, *, grid: str | None = None,
+                method_keys: frozenset[str] | None = None) -> None:
     """Refuse a record that is not exactly the grid point its index names.
 
     Parameters
@@ -76,6 +77,9 @@ def check_point(rec: dict, spec: GridSpec, where: str) -> None:
         The sweep's grid.
     where : str
         ``"FILE line N"``, the start of every message.
+    grid, method_keys : optional
+        ``spec.fingerprint[:16]`` and the JSON keys of ``spec.methods``, when the caller
+        checks many records (both are computed from ``spec`` otherwise).
 
     Raises
     ------
@@ -84,8 +88,10 @@ def check_point(rec: dict, spec: GridSpec, where: str) -> None:
         index's, malformed method entries (not one with a verdict per grid method), or
         gains / disturbance other than the grid point's (exactly, as floats).
     """
+    from gainsynth.pipeline import json_key
+
     idx = rec["index"]
-    if rec.get("grid") != spec.fingerprint[:16]:
+    if rec.get("grid") != (grid if grid is not None else spec.fingerprint[:16]):
         raise BadInputError(f"{where} (point {rec.get('key')!r}) is from a different grid than sweep.json; "
                             "refusing to mix results")
     if not 0 <= idx < spec.n_points:
@@ -93,9 +99,8 @@ def check_point(rec: dict, spec: GridSpec, where: str) -> None:
     point = spec.point(idx)
     if rec.get("key") != point.key:
         raise BadInputError(f"{where}: key {rec.get('key')!r} is not the key of index {idx} ({point.key!r})")
-    from gainsynth.pipeline import json_key
-
-    methods, expected = rec.get("methods"), {json_key(m) for m in spec.methods}
+    methods = rec.get("methods")
+    expected = method_keys if method_keys is not None else frozenset(json_key(m) for m in spec.methods)
     if not isinstance(methods, dict) or set(methods) != expected or not all(
             isinstance(e, dict) and isinstance(e.get("verdict"), str) for e in methods.values()):
         raise BadInputError(f"{where}: point {point.key!r} has malformed methods (expected an entry with a "
@@ -144,6 +149,9 @@ def load_results(path: Path, spec: GridSpec | None = None) -> LoadedResults:
     out = LoadedResults({})
     pos, lineno = 0, 0
     first_line: dict[int, int] = {}
+    if spec is not None:
+        from gainsynth.pipeline import json_key
+        grid, keys = spec.fingerprint[:16], frozenset(json_key(m) for m in spec.methods)
     while pos < len(data):
         nl = data.find(b"\n", pos)
         lineno += 1
@@ -166,7 +174,7 @@ def load_results(path: Path, spec: GridSpec | None = None) -> LoadedResults:
                                 f"{first_line[rec['index']]}); each grid point is written once, so the file "
                                 "is corrupt: move it away or remove the repeated line")
         if spec is not None:
-            check_point(rec, spec, where)
+            check_point(rec, spec, where, grid=grid, method_keys=keys)
         first_line[rec["index"]] = lineno
         out.records[rec["index"]] = rec
         pos = nl + 1
