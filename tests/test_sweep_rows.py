@@ -44,6 +44,8 @@ def genuine(tmp_path_factory) -> Path:
     """One real ellipsoid sweep for the module (every test forges a copy of it)."""
     out = tmp_path_factory.mktemp("genuine") / "o"
     run_sweep(GridSpec.build({"k3": "0.5,0.6"}, ["ellipsoid"]), out, executor="inline", progress=False)
+    # chunks finish in any order: put the lines in index order so the tests can name line numbers
+    write_lines(out, sorted(lines(out), key=lambda r: r["index"]))
     return out
 
 
