@@ -112,8 +112,8 @@ def check_point(rec: dict, spec: GridSpec, where: str, *, grid: str | None = Non
         for n in names:
             if not _same(got[n], point.values[n]):
                 raise BadInputError(f"{where}: point {point.key!r} (index {idx}) carries {n} = {got[n]!r}, but "
-                                    f"its grid point has {n} = {point.values[n]!r}; refusing a row whose "
-                                    "gains are not its point's")
+                                    f"its grid point has {n} = {point.values[n]!r}; refusing a row that is not "
+                                    "its grid point")
 
 
 def load_results(path: Path, spec: GridSpec | None = None) -> LoadedResults:
