@@ -9,7 +9,7 @@ torn last line is ignored, nothing is modified) and writes
     the same content, with the PNGs next to it in ``OUT/``;
 ``results.csv``
     one row per computed point: its gains, disturbance and every method's
-    re-derived verdict, stored (claimed) verdict and key numbers;
+    re-derived verdict, stored (claimed) verdict and re-derived bounds;
 ``region_<a>_<b>.png`` / ``bounds_<a>_<b>.png``
     for every pair of swept quantities: the verdict of every method, and the
     certified ||S|| and ||Z|| bounds (for methods that report them).
@@ -24,7 +24,11 @@ gains and disturbance bounds in its subtitle.
 Evidence decides, never a label: every verdict shown is re-derived from the
 row's stored certificate data by :func:`gainsynth.sweep.evidence.row_verdicts`;
 a row whose stored verdict its evidence does not support is drawn and listed
-as *contradicted* (a failure), never believed.
+as *contradicted* (a failure), never believed.  Likewise every number (tables,
+heatmaps, CSV) is the bound the re-check derived from the certificate
+(:attr:`gainsynth.sweep.evidence.RowVerdict.bounds`), shown only where the verdict
+re-derives certified; a row's stored flat ``S_norm``/``Z_norm`` is never read, and
+one tighter than the re-derived bound makes that verdict *contradicted* too.
 """
 from __future__ import annotations
 
@@ -83,7 +87,8 @@ class ReportFiles:
     n_records: int = 0
     n_points: int = 0
     projection: str = ""
-    #: (key, method, stored verdict, re-derived verdict, detail) of every contradicted verdict
+    #: (key, method, stored claim, re-derived verdict, detail) of every contradicted verdict; the
+    #: stored claim names any stored bound tighter than the re-derived one (``certified (S_norm = 1e-12)``)
     contradicted: list[tuple[str, str, str, str, str]] = field(default_factory=list)
     #: rows whose required method's evidence proves certified
     passed: int = 0
@@ -172,7 +177,7 @@ def _contradiction_rows(records: list[dict]) -> list[tuple[str, str, str, str, s
     (:func:`gainsynth._text.printable`) for the report and the terminal.
     """
     return [(printable(r.get("index", "?")), printable(r.get("key", "?")), printable(v.method),
-             printable(v.claimed), v.verdict, printable(v.detail, LINE_LIMIT))
+             printable(v.claim), v.verdict, printable(v.detail, LINE_LIMIT))
             for r, v in contradictions(records)]
 
 
@@ -194,13 +199,15 @@ def _sections(spec, records, summary, best_method, best, projection) -> dict:
         "grid": (["quantity", "range", "kind", "points", "values"], grid_rows),
         "summary": (["method", "certified", "infeasible", "unknown", "error", "not computed",
                      "contradicted", "mean s/point"], summary_rows),
-        "contradicted": (["index", "key", "method", "stored verdict", "evidence proves", "re-check"], bad),
+        "contradicted": (["index", "key", "method", "stored claim", "evidence proves", "re-check"], bad),
         "best_method": best_method,
         "best": (["#"] + best_cols, best_rows),
         "projection": projection,
         "legend": ("Every verdict is re-derived from the certificate data stored in its row, never read off "
-                   "the stored label.  Colours: green = certified, red = infeasible, yellow = unknown (no verdict, "
-                   "e.g. solver inaccurate), purple = error, black = stored verdict contradicted by its evidence, "
+                   "the stored label, and every bound shown is the one its re-check derived from that "
+                   "certificate, never a number stored in the row.  Colours: green = certified, red = infeasible, "
+                   "yellow = unknown (no verdict, e.g. solver inaccurate), purple = error, black = stored verdict "
+                   "(or bound) contradicted by its evidence, "
                    "light grey = not computed yet.  Bound heatmaps: darker = "
                    "larger bound, grey = not certified, red outline = smallest bound."),
     }
