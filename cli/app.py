@@ -17,7 +17,7 @@ from typing import Any
 
 import typer
 
-from gainsynth import __version__
+from gainsynth._version import __version__
 from gainsynth.errors import BadInputError, CrossCheckViolation, GainsynthError
 
 #: Exit codes, one meaning each.

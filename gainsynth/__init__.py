@@ -35,12 +35,11 @@ import importlib
 from pathlib import Path as _Path
 from typing import Any
 
-__version__ = "0.1.0"
-
-from gainsynth.errors import BadInputError, CrossCheckViolation, GainsynthError  # noqa: E402
-from gainsynth.families.base import MethodResult, Recheck, Verdict  # noqa: E402
-from gainsynth.gains import DisturbanceBound, Gains  # noqa: E402
-from gainsynth.pipeline import CertifyReport, certify  # noqa: E402
+from gainsynth._version import __version__
+from gainsynth.errors import BadInputError, CrossCheckViolation, GainsynthError
+from gainsynth.families.base import MethodResult, Recheck, Verdict
+from gainsynth.gains import DisturbanceBound, Gains
+from gainsynth.pipeline import CertifyReport, certify
 
 #: Public names loaded on first use: name -> module.
 _LAZY = {
@@ -73,6 +72,8 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_LAZY))
+
+
 
 
 # The Typer app lives in the top-level folder ``cli/`` of the source tree and is installed

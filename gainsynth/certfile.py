@@ -26,7 +26,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-from gainsynth import __version__
+from gainsynth._version import __version__
 from gainsynth._io import atomic_write, check_writable
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import Recheck, Verdict

@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from gainsynth import __version__
+from gainsynth._version import __version__
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import CertificateFamily, MethodResult, Verdict, build_options
 from gainsynth.gains import DisturbanceBound, Gains

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gainsynth import __version__
+from gainsynth._version import __version__
 from gainsynth.errors import BadInputError
 from gainsynth.sweep.evidence import MAX_STR, certify_point, key_numbers, row_passed, row_verdicts
 from gainsynth.sweep.grid import GAIN_NAMES, SPEC_FILE, GridSpec, Point
