@@ -11,8 +11,8 @@ import sys
 import time
 
 from gainsynth import patterns, symbolic
-from gainsynth.families import prop1_lmi as prop1
-from gainsynth.families import prop1_symbolic
+from gainsynth.families.prop1 import lmi as prop1
+from gainsynth.families.prop1 import symbolic as prop1_symbolic
 from gainsynth.gains import PAPER_L, Gains
 
 

@@ -3,7 +3,7 @@
 An LMI that is affine in its decision variables, built for *numeric* gains with
 :class:`fractions.Fraction` arithmetic, has entries that are affine forms
 ``c0 + sum_v c_v * v``.  :class:`Affine` is such a form; any builder that uses only ``+``, ``-``,
-scalar ``*`` and ``@`` (e.g. :func:`gainsynth.families.prop1_lmi.descriptor_lmi` on object
+scalar ``*`` and ``@`` (e.g. :func:`gainsynth.families.prop1.lmi.descriptor_lmi` on object
 arrays) produces them exactly.
 
 :func:`exact_facial_reduction` is the numeric counterpart of

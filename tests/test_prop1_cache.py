@@ -13,10 +13,10 @@ from hypothesis import given, settings, strategies as st
 
 from gainsynth import patterns, symbolic
 from gainsynth.exact_forms import Affine, ExactConstraint, exact_facial_reduction
-from gainsynth.families import prop1_symbolic
+from gainsynth.families.prop1 import symbolic as prop1_symbolic
 from gainsynth.families.base import Verdict
 from gainsynth.families.prop1 import Prop1Family
-from gainsynth.families.prop1_lmi import Prop1Data, exact_structural_check, witness, witness_form_holds
+from gainsynth.families.prop1.lmi import Prop1Data, exact_structural_check, witness, witness_form_holds
 from gainsynth.gains import DisturbanceBound, Gains
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -222,8 +222,8 @@ def test_memoised_tail_gives_the_full_reduction_and_system():
     """Psi2..Psi5 and their forced zeros are memoised by the exact A2..A5: the system and the
     facial reduction's verdict and reason equal those computed from scratch, gain set by gain set."""
     from gainsynth.exact_forms import ExactConstraint, exact_facial_reduction
-    from gainsynth.families import prop1_lmi as M
-    from gainsynth.families.prop1_lmi import Prop1Data, exact_structural_check, exact_system
+    from gainsynth.families.prop1 import lmi as M
+    from gainsynth.families.prop1.lmi import Prop1Data, exact_structural_check, exact_system
     from gainsynth.gains import Gains
 
     rng = np.random.default_rng(5)

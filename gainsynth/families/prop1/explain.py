@@ -14,8 +14,8 @@ def _mat(M) -> str:
 
 
 def explain_prop1(gains: Gains, disturbance: DisturbanceBound, *, gamma: float = 1.0, beta: float = 1.0) -> str:
-    from gainsynth.families.prop1_lmi import witness
-    from gainsynth.families.prop1_symbolic import structural_proof
+    from gainsynth.families.prop1.lmi import witness
+    from gainsynth.families.prop1.symbolic import structural_proof
 
     dec = symbolic.paper_decomposition()
     kq = gains.as_fractions()

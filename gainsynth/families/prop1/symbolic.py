@@ -9,7 +9,7 @@ and a file that does not parse, does not match its key or its checksum, or has t
 is ignored and rewritten.  SymPy is imported only when the proof is derived.
 
 The cached proof is the *text* of the symbolic proof.  The family's verdict never rests on it
-alone: :func:`gainsynth.families.prop1_lmi.exact_structural_check` re-does the facial reduction
+alone: :func:`gainsynth.families.prop1.lmi.exact_structural_check` re-does the facial reduction
 for the gain set at hand in exact arithmetic, and the witness is re-checked exactly too.
 """
 from __future__ import annotations
@@ -30,13 +30,13 @@ __all__ = ["symbolic_system", "derive_structural_proof", "structural_proof", "wi
            "proof_cache_key", "proof_cache_file"]
 
 #: Modules the symbolic proof is derived from (their source is hashed into the cache key).
-_SOURCE_MODULES = ("gainsynth.families.prop1_symbolic", "gainsynth.families.prop1_lmi", "gainsynth.structural",
+_SOURCE_MODULES = ("gainsynth.families.prop1.symbolic", "gainsynth.families.prop1.lmi", "gainsynth.structural",
                    "gainsynth.symbolic", "gainsynth.patterns", "gainsynth.closed_loop")
 _FORMAT = 1
 
 
 def _row_labels(m: int = 4) -> list[str]:
-    from gainsynth.families.prop1_lmi import BLOCK_NAMES
+    from gainsynth.families.prop1.lmi import BLOCK_NAMES
     return [f"{b}{i + 1}" for b in BLOCK_NAMES for i in range(m)]
 
 
@@ -46,7 +46,7 @@ def symbolic_system():
     import sympy as sp
 
     from gainsynth import symbolic
-    from gainsynth.families.prop1_lmi import descriptor_lmi
+    from gainsynth.families.prop1.lmi import descriptor_lmi
     from gainsynth.structural import Constraint
 
     dec = symbolic.paper_decomposition()
@@ -171,7 +171,7 @@ def witness_identity() -> bool:
 
     rho = [v; 0; 0].  With A1 v = 0 the form is gamma v^T P1 v, which is > 0 for every P1 > 0.
     (The certify path checks the same identity per gain set in exact arithmetic,
-    :func:`gainsynth.families.prop1_lmi.witness_form_holds`; this is its symbolic form.)
+    :func:`gainsynth.families.prop1.lmi.witness_form_holds`; this is its symbolic form.)
     """
     import sympy as sp
 

@@ -17,8 +17,8 @@ proofs, both produced by the tool: the facial reduction of
 This module holds the mathematics only (no family, no solver, no SymPy): the builder
 :func:`descriptor_lmi`, the LMIs for one gain set in exact arithmetic with the facial reduction
 re-done on them, and the exact witness.  The gain-symbolic system and proof (SymPy) are in
-:mod:`gainsynth.families.prop1_symbolic`.  The family (:mod:`gainsynth.families.prop1`) and the
-explanation (:mod:`gainsynth.explain`) both build on it.
+:mod:`gainsynth.families.prop1.symbolic`.  The family (:mod:`gainsynth.families.prop1`) and the
+explanation (:mod:`gainsynth.families.prop1.explain`) both build on it.
 """
 from __future__ import annotations
 
@@ -161,7 +161,7 @@ def _tail(A_tail, K=None, *P) -> _Tail:
 def exact_structural_check(data: Prop1Data, system: tuple | None = None) -> tuple[bool, str]:
     """The facial reduction of Proposition 1 re-done for these numbers, in exact arithmetic.
 
-    Independent of the symbolic proof (:func:`gainsynth.families.prop1_symbolic.structural_proof`)
+    Independent of the symbolic proof (:func:`gainsynth.families.prop1.symbolic.structural_proof`)
     and of SymPy: the LMIs are built by :func:`descriptor_lmi` on exact affine forms and reduced
     by :func:`gainsynth.exact_forms.exact_facial_reduction`.
 

@@ -1,7 +1,7 @@
 """The ``prop1`` family: the paper's Proposition 1, checked truthfully.
 
 Its verdict is ``infeasible`` for every gain set, with two independent proofs built in
-:mod:`gainsynth.families.prop1_lmi` (exact witness, facial reduction).  With the option
+:mod:`gainsynth.families.prop1.lmi` (exact witness, facial reduction).  With the option
 ``solver`` the LMIs are also posed to CLARABEL or SCS, to show what a solver says and why its
 answer is rejected by the independent re-check.
 """
@@ -16,10 +16,10 @@ import numpy as np
 from gainsynth import patterns
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import MethodResult, Recheck, Verdict, build_options
-from gainsynth.families.prop1_lmi import (P1_MARGIN, Prop1Data, Witness, descriptor_lmi, exact_structural_check,
+from gainsynth.families.prop1.lmi import (P1_MARGIN, Prop1Data, Witness, descriptor_lmi, exact_structural_check,
                                          exact_system,
                                          kron_full, numeric_lmi, witness, witness_form_holds, witness_value)
-from gainsynth.families.prop1_symbolic import structural_proof
+from gainsynth.families.prop1.symbolic import structural_proof
 from gainsynth.gains import DisturbanceBound, Gains, decimal_fraction, positive
 
 __all__ = ["Prop1Options", "Prop1Family", "solve_prop1"]
@@ -158,7 +158,7 @@ class Prop1Family:
 
     def explain(self, gains: Gains, disturbance: DisturbanceBound, options: Any = None) -> str:
         """The derivation and both proofs with the user's numbers."""
-        from gainsynth.explain import explain_prop1
+        from gainsynth.families.prop1.explain import explain_prop1
         opts = build_options(Prop1Options, self.name, options)
         return explain_prop1(gains, disturbance, gamma=opts.gamma, beta=opts.beta)
 
