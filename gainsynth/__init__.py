@@ -35,6 +35,7 @@ import importlib
 from pathlib import Path as _Path
 from typing import Any
 
+from gainsynth import _checkout
 from gainsynth._version import __version__
 from gainsynth.errors import BadInputError, CrossCheckViolation, GainsynthError
 from gainsynth.families.base import MethodResult, Recheck, Verdict
@@ -75,12 +76,6 @@ def __dir__() -> list[str]:
 
 
 
-
-# The Typer app lives in the top-level folder ``cli/`` of the source tree and is installed
-# as ``gainsynth/cli`` (pyproject's package-dir).  Run from a source checkout (tests, a
-# plain ``pip install .`` next to the checkout, a git worktree) this package is the source
-# folder, which has no ``cli/``: let ``gainsynth.cli`` resolve to the checkout's ``cli/``.
-_here = _Path(__file__).resolve().parent
-if not (_here / "cli").is_dir() and (_here.parent / "cli" / "app.py").is_file():
-    __path__.append(str(_here.parent))
-del _here
+# From a source checkout, ``gainsynth.cli`` is the checkout's top-level ``cli/`` (installed,
+# it is a real subpackage); see gainsynth/_checkout.py.
+_checkout.install(_Path(__file__).parent)

@@ -1,6 +1,9 @@
 """Architecture rules, checked on the source: no import cycles, numba only through _jit."""
 import ast
+import importlib
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -20,7 +23,14 @@ MODULES = _modules()
 
 
 def _imports(name: str, path: Path) -> set[str]:
-    """gainsynth modules imported anywhere in the file (inside functions too)."""
+    """gainsynth modules imported anywhere in the file (inside functions too).
+
+    ``from pkg import sub`` depends on the submodule ``pkg.sub`` when there is one, and on
+    the package's ``__init__`` only for a name defined there; ``import a.b`` depends on
+    ``a.b``.  (Python runs a package's ``__init__`` before any of its submodules, but that
+    is a cycle only when the ``__init__`` needs a name from the importer, which then shows
+    as an edge of its own.)
+    """
     tree = ast.parse(path.read_text(encoding="utf-8"))
     pkg = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found = set()
@@ -31,7 +41,7 @@ def _imports(name: str, path: Path) -> set[str]:
             base = node.module or ""
             if node.level:
                 base = ".".join(pkg.split(".")[: len(pkg.split(".")) - node.level + 1] + ([base] if base else []))
-            names = [base] + [f"{base}.{a.name}" for a in node.names]
+            names = [f"{base}.{a.name}" if f"{base}.{a.name}" in MODULES else base for a in node.names]
         else:
             continue
         found |= {n for n in names if n in MODULES}
@@ -39,8 +49,8 @@ def _imports(name: str, path: Path) -> set[str]:
 
 
 def test_no_import_cycles_between_modules():
-    """Package __init__ files only re-export, so edges into a package's own __init__ are skipped."""
-    graph = {n: {m for m in _imports(n, p) if not n.startswith(m + ".")} for n, p in MODULES.items()}
+    """No exemptions: a module importing its own package's ``__init__`` counts like any other edge."""
+    graph = {n: _imports(n, p) for n, p in MODULES.items()}
     state: dict[str, int] = {}
 
     def visit(n, path):
@@ -76,3 +86,14 @@ def test_verification_imports_no_solver():
         mods = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
         mods |= {n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
         assert not {m.split(".")[0] for m in mods} & {"cvxpy", "clarabel", "scs"}, name
+
+
+def test_only_the_cli_folder_maps_into_the_package():
+    """``gainsynth.cli`` is this checkout's ``cli/``; no other top-level folder is part of ``gainsynth``."""
+    import gainsynth
+    import gainsynth.cli
+    if Path(gainsynth.__file__).resolve().parent == ROOT / "gainsynth":    # imported from this checkout
+        assert Path(gainsynth.cli.__file__).resolve() == ROOT / "cli" / "__init__.py"
+    for name in ("tests", "benchmarks", "build", "scripts", "examples"):
+        with pytest.raises(ModuleNotFoundError):
+            importlib.import_module(f"gainsynth.{name}")
