@@ -58,7 +58,7 @@ def main(argv=None) -> None:
     print("command:", " ".join([sys.executable, *sys.argv]), f"; load average {os.getloadavg()}")
     _timed(E, "search", "ellipsoid alpha-search (Clarabel + Python)")
     _timed(E.EllipsoidFamily, "_verify_point", "ellipsoid exact data + re-check")
-    _timed(pipeline, "add_floors", "proven floors (pipeline.add_floors)")
+    _timed(pipeline, "_add_floors", "proven floors (the families' floors hook, pipeline._add_floors)")
     _timed(FT.FiniteTimeFamily, "certify", "finite-time")
     _timed(P1.Prop1Family, "certify", "prop1")
     pts = [(i, str(i), p.values) for i, p in enumerate(spec.points())]

@@ -33,28 +33,21 @@ from pathlib import Path
 from typing import Any
 
 from gainsynth.errors import BadInputError, GainsynthError
+from gainsynth.families.registry import ALL_METHODS, BUILTIN_METHODS, DEFAULT_REQUIRE, LIMITS
 from gainsynth.gains import DisturbanceBound, Gains, nonnegative, positive
 
-#: ``max_<field>`` limits: field name in the method's key numbers, method that reports it, label.
-LIMITS = {
-    "max_S_norm": ("S_norm", "ellipsoid", "‖S‖ bound"),
-    "max_Z_norm": ("Z_norm", "ellipsoid", "‖Z‖ bound"),
-    "max_T_bound": ("T_bound", "finite-time", "finite-time bound T"),
-}
 GAINSET_FIELDS = ("name", "k", "L", "L_dot", "require", "methods", "min_margin", "options",
                   "description", *LIMITS)
 TOP_LEVEL_FIELDS = ("gainset", "min_margin")
 OPTION_FIELDS = {"gamma": "positive", "beta": "positive", "x0": "6 numbers"}
-#: The built-in families; a limit is read from its LIMITS method unless the gain set requires a plug-in.
-BUILTIN_METHODS = ("prop1", "ellipsoid", "finite-time")
 
 
 def limit_source(key: str, require: str) -> str:
     """Method whose evidence holds the number limited by ``key``.
 
-    The built-in provider (ellipsoid for ``max_S_norm``/``max_Z_norm``,
-    finite-time for ``max_T_bound``), or the required method when that is a
-    plug-in family registered in :data:`gainsynth.pipeline.FAMILIES`.
+    The built-in provider (:data:`gainsynth.families.registry.LIMITS`), or the
+    required method when that is a plug-in family registered in
+    :data:`gainsynth.pipeline.FAMILIES`.
     """
     return LIMITS[key][1] if require in BUILTIN_METHODS else require
 
@@ -252,12 +245,12 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
                     raise bad(f, str(exc)) from None
         disturbance = DisturbanceBound.with_defaults(dist_args.get("L"), dist_args.get("L_dot"))
         try:
-            require = resolve_methods(raw.get("require", "ellipsoid"))[0] if isinstance(
-                raw.get("require", "ellipsoid"), str) else None
+            require = resolve_methods(raw.get("require", DEFAULT_REQUIRE))[0] if isinstance(
+                raw.get("require", DEFAULT_REQUIRE), str) else None
         except BadInputError as exc:
             raise bad("require", str(exc)) from None
         if require is None:
-            raise bad("require", "must be a method name (ellipsoid, finite-time, prop1)")
+            raise bad("require", f"must be a method name ({', '.join(ALL_METHODS)})")
         limits = {}
         for key in LIMITS:
             if key in raw:

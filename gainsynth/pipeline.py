@@ -15,22 +15,13 @@ from typing import Any
 from gainsynth._version import __version__
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import CertificateFamily, MethodResult, Verdict, build_options
+from gainsynth.families.hooks import hook
+from gainsynth.families.registry import ALL_METHODS, DEFAULT_REQUIRE, FAMILIES, FLAT_OPTIONS
 from gainsynth.gains import DisturbanceBound, Gains
 
 __all__ = ["FAMILIES", "ALL_METHODS", "DEFAULT_REQUIRE", "family", "resolve_methods", "resolve_require",
            "method_options", "flat_options", "FLAT_OPTIONS", "CertifyReport", "certify", "run_methods",
            "as_gains", "json_key"]
-
-#: Registered families: method name -> "module:Class" (imported on first use).
-FAMILIES = {
-    "prop1": "gainsynth.families.prop1:Prop1Family",
-    "ellipsoid": "gainsynth.families.ellipsoid:EllipsoidFamily",
-    "finite-time": "gainsynth.families.finite_time:FiniteTimeFamily",
-}
-#: Order of ``methods="all"``.
-ALL_METHODS = ("ellipsoid", "finite-time", "prop1")
-DEFAULT_REQUIRE = "ellipsoid"
-
 
 def _canonical_name(name: str) -> str:
     return str(name).strip().lower().replace("_", "-")
@@ -117,11 +108,6 @@ def method_options(names: Sequence[str], options: Mapping[str, Any] | None) -> d
                                     f"({', '.join(names)})")
             given[name] = value
     return {n: build_options(family(n).Options, n, given.get(n)) for n in names}
-
-
-#: Flat option names (CLI flags, ``[options]`` tables of TOML files) -> the methods they belong to.
-FLAT_OPTIONS = {"gamma": ("prop1",), "beta": ("prop1",), "solver": ("prop1",),
-                "x0": ("ellipsoid", "finite-time"), "forms": ("ellipsoid",)}
 
 
 def flat_options(flat: Mapping[str, Any] | None, names: Sequence[str], *, strict: bool = True) -> dict[str, dict]:
@@ -293,9 +279,10 @@ def run_methods(gains: Gains, disturbance: DisturbanceBound, *, methods: Sequenc
     names = resolve_methods(methods)
     require = resolve_require(names, require)
     typed = method_options(names, options)
-    results = {n: family(n).certify(gains, disturbance, typed[n]) for n in names}
-    if "ellipsoid" in results:
-        add_floors(results["ellipsoid"], gains, disturbance)
+    families = {n: family(n) for n in names}
+    results = {n: families[n].certify(gains, disturbance, typed[n]) for n in names}
+    for n, r in results.items():
+        _add_floors(families[n], r, gains, disturbance)
     report = CertifyReport(gains, disturbance, results, require, options=typed)
     if cross_check:
         report.cross_check = run_cross_check(gains, disturbance, results, typed)
@@ -351,51 +338,46 @@ def certify(gains: Any, *, L: float | None = None, L_dot: float | None = None,
 
 
 def add_floors(result: MethodResult, gains: Gains, disturbance: DisturbanceBound) -> None:
-    """Attach the proven floors (no certificate can go below) and certified/floor ratios.
+    """Attach what the result's family proves no certificate can go below (its ``floors`` hook).
 
-    A floor that comes out 0 says nothing and is reported as ``None`` ("no floor").
+    The hook's entries (floors, certified/floor ratios) go into ``result.evidence["bounds"]``;
+    a family without the hook, or a result it has no floors for, is left as it is.
     """
-    from gainsynth.floors import proven_floor_S, proven_floor_Z
-    b = result.evidence.get("bounds")
-    if not result.certified or not isinstance(b, dict):
-        return
-    fS = proven_floor_S(disturbance.L, *gains.as_tuple())
-    fZ = proven_floor_Z(disturbance.L)
-    b["S_floor"] = fS if fS is not None and fS > 0 else None
-    b["Z_floor"] = fZ
-    if b["S_floor"] is not None and b.get("S_norm") is not None:
-        b["S_over_floor"] = b["S_norm"] / fS
-    if b.get("Z_norm") is not None:
-        b["Z_over_floor"] = b["Z_norm"] / fZ
+    _add_floors(family(result.method), result, gains, disturbance)
+
+
+def _add_floors(fam: CertificateFamily, result: MethodResult, gains: Gains, disturbance: DisturbanceBound) -> None:
+    fn = hook(fam, "floors")
+    extra = fn(result, gains, disturbance) if fn is not None else None
+    if extra:
+        result.evidence.setdefault("bounds", {}).update(extra)
 
 
 def run_cross_check(gains: Gains, disturbance: DisturbanceBound, results: dict[str, MethodResult],
                     options: Mapping[str, Any] | None = None) -> dict:
     """Attack every certified claim by adversarial simulation (quick mode).
 
+    Each family's ``cross_check`` hook decides what its result claims and how it is attacked
+    (the ellipsoid's ultimate bounds, invariance and decay; the finite-time decay and T bound).
+
     Parameters
     ----------
     gains, disturbance
     results : dict of str to MethodResult
     options : dict of str to the methods' typed options, optional
-        The finite-time method's ``x0`` makes its T bound from that state part of the claim.
+        Passed to each family's hook (the finite-time ``x0`` makes its T bound part of the claim).
 
     Returns
     -------
     dict of str to CrossCheckResult
-        One entry per certified claim attacked: ``ellipsoid`` (ultimate bounds, invariance,
-        decay), ``finite-time`` (decay, settling within the T bound).
+        One entry per method whose certified claim was attacked (built-in methods in the
+        order of ``methods="all"``, then plug-ins in run order).
     """
     out: dict = {}
-    cert = results.get("ellipsoid")
-    if cert is not None and cert.certified and cert.certificate is not None:
-        from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
-        out["ellipsoid"] = cross_check(gains, CertifiedBounds(**cert.certificate.bounds_for_crosscheck()),
-                                       quick=True)
-    ft = results.get("finite-time")
-    if ft is not None and ft.certified and disturbance.L_dot is not None:
-        from gainsynth.simulation.crosscheck import FiniteTimeClaim, cross_check_finite_time
-        x0 = getattr((options or {}).get("finite-time"), "x0", None)
-        claim = FiniteTimeClaim.from_evidence(ft.evidence, L=disturbance.L, L_dot=disturbance.L_dot, x0=x0)
-        out["finite-time"] = cross_check_finite_time(gains, claim, quick=True)
+    order = [n for n in ALL_METHODS if n in results] + [n for n in results if n not in ALL_METHODS]
+    for name in order:                      # built-in families in the order of "all", then plug-ins
+        fn = hook(family(name), "cross_check")
+        cc = fn(results[name], gains, disturbance, (options or {}).get(name)) if fn is not None else None
+        if cc is not None:
+            out[name] = cc
     return out

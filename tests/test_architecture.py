@@ -1,6 +1,7 @@
 """Architecture rules, checked on the source: no import cycles, numba only through _jit."""
 import ast
 import importlib
+import re
 from pathlib import Path
 
 import pytest
@@ -97,3 +98,44 @@ def test_only_the_cli_folder_maps_into_the_package():
     for name in ("tests", "benchmarks", "build", "scripts", "examples"):
         with pytest.raises(ModuleNotFoundError):
             importlib.import_module(f"gainsynth.{name}")
+
+
+#: Names of certificate families and of the ellipsoid family's Lyapunov forms.
+_FAMILY_AND_FORM_NAMES = ("ellipsoid", "finite-time", "finite_time", "prop1",
+                          "3-state", "energy", "2-state", "gsta", "gsta-curve", "region")
+_NAME = "|".join(re.escape(n) for n in _FAMILY_AND_FORM_NAMES)
+#: ``x == "gsta"``, ``"prop1" != x``, ``x in ("ellipsoid", ...)``, ``x not in {"region"}``,
+#: ``x.startswith("gsta")``, ``case "energy":``, ``"ellipsoid" in results``, ``results.get("prop1")``.
+_NAME_COMPARISON = re.compile(
+    rf"""(?:[=!]=\s*['"](?:{_NAME})['"])"""
+    rf"""|(?:['"](?:{_NAME})['"]\s*[=!]=)"""
+    rf"""|(?:\bin\s*[\(\[\{{][^\)\]\}}]*['"](?:{_NAME})['"])"""
+    rf"""|(?:\.(?:starts|ends)with\(\s*['"](?:{_NAME})['"])"""
+    rf"""|(?:['"](?:{_NAME})['"]\s+(?:not\s+)?in\b)"""
+    rf"""|(?:\.get\(\s*['"](?:{_NAME})['"])"""
+    rf"""|(?:^\s*case\s+['"](?:{_NAME})['"])""", re.MULTILINE)
+
+
+def _name_comparisons(text: str) -> list[str]:
+    return [m.group(0) for m in _NAME_COMPARISON.finditer(text)]
+
+
+def test_name_comparison_pattern_catches_the_usual_spellings():
+    caught = ['if name == "ellipsoid":', "x = 'gsta' == form", 'if form in ("3-state", "energy"):',
+              'if m not in {"prop1"}:', 'form.startswith("gsta")', '    case "region":',
+              'if "ellipsoid" in results:', 'ft = results.get("finite-time")']
+    assert all(_name_comparisons(line) for line in caught)
+    missed = ['FAMILIES = {"ellipsoid": "x"}', 'help="ellipsoid or all"', 'if name == "ellipsoids":',
+              'method: str = "prop1"', 'v.startswith("finite_time settle:")']
+    assert not any(_name_comparisons(line) for line in missed)
+
+
+def test_no_code_outside_the_families_compares_a_family_or_form_name():
+    """Dispatch on a family or form goes through the family (its hooks) or the registries in families/."""
+    offenders = []
+    for name, path in MODULES.items():
+        if name.startswith("gainsynth.families."):
+            continue
+        for hit in _name_comparisons(path.read_text(encoding="utf-8")):
+            offenders.append(f"{path.relative_to(ROOT)}: {hit}")
+    assert offenders == []

@@ -364,3 +364,28 @@ class EllipsoidFamily:
             f"||S|| can reach ~ (2L/k1)^2 = {(2 * disturbance.L / k1) ** 2:.4g}",
         ])
 
+    # ---- optional hooks (gainsynth.families.hooks), implemented in ellipsoid_hooks.py ----
+    def floors(self, result: MethodResult, gains: Gains, disturbance: DisturbanceBound) -> dict | None:
+        """The proven floors and certified/floor ratios for ``result.evidence["bounds"]``."""
+        from gainsynth.families import ellipsoid_hooks
+        return ellipsoid_hooks.floors(result, gains, disturbance)
+
+    def cross_check(self, result: MethodResult, gains: Gains, disturbance: DisturbanceBound, options: Any = None):
+        """The certified bounds attacked by simulation (quick mode), or None."""
+        from gainsynth.families import ellipsoid_hooks
+        return ellipsoid_hooks.cross_check(result, gains, disturbance, options)
+
+    def summary(self, result: MethodResult) -> str | None:
+        """The key numbers on the verdict line."""
+        from gainsynth.families import ellipsoid_hooks
+        return ellipsoid_hooks.summary(result)
+
+    def details(self, result: MethodResult) -> list[str]:
+        """The entry from ``x0`` under the verdict line."""
+        from gainsynth.families import ellipsoid_hooks
+        return ellipsoid_hooks.details(result)
+
+    def cross_check_text(self, cc: dict) -> str:
+        """What the cross-check found, in words."""
+        from gainsynth.families import ellipsoid_hooks
+        return ellipsoid_hooks.cross_check_text(cc)

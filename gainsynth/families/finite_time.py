@@ -24,6 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from gainsynth.families import finite_time_hooks
 from gainsynth.families.base import MethodResult, Recheck, Verdict, build_options
 from gainsynth.families.ellipsoid_core import (X_EXPS_FINITE_TIME, combine, finite_time_blocks,
                                               multiplier_basis, multiplier_residual, rho_free_basis,
@@ -449,3 +450,16 @@ class FiniteTimeFamily:
         if Ld is not None and gains.k3 < Ld:
             lines.append("  => practically stable at best, not finitely convergent, for this disturbance.")
         return "\n".join(lines)
+
+    # ---- optional hooks (gainsynth.families.hooks), in finite_time_hooks.py -------------
+    def cross_check(self, result: MethodResult, gains: Gains, disturbance: DisturbanceBound, options: Any = None):
+        """The certified decay and T bound attacked by simulation (quick mode), or None."""
+        return finite_time_hooks.cross_check(result, gains, disturbance, options)
+
+    def summary(self, result: MethodResult) -> str | None:
+        """The key numbers on the verdict line."""
+        return finite_time_hooks.summary(result)
+
+    def cross_check_text(self, cc: dict) -> str:
+        """What the cross-check attacked."""
+        return finite_time_hooks.cross_check_text(cc)

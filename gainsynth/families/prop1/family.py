@@ -162,6 +162,32 @@ class Prop1Family:
         opts = build_options(Prop1Options, self.name, options)
         return explain_prop1(gains, disturbance, gamma=opts.gamma, beta=opts.beta)
 
+    # ---- optional hooks (gainsynth.families.hooks): the verdict line of `gainsynth certify`
+    def summary(self, result: MethodResult) -> str | None:
+        """The exact witness ``v`` with ``A1 v = 0`` (long rationals abbreviated); None without one."""
+        from gainsynth._text import abbreviate
+        e = result.evidence
+        if "witness" not in e:
+            return None
+        return f"witness v = ({', '.join(abbreviate(x) for x in e['witness']['v'])}), A1 v = 0 exactly"
+
+    def details(self, result: MethodResult) -> list[str]:
+        """With the option ``solver``: what the solver said and why its point was rejected."""
+        import textwrap
+        run = result.evidence.get("solver_run")
+        if not run:
+            return []
+        sol = run.get("solver", {})
+        txt = f"    {sol.get('solver')} says {sol.get('raw_status')}"
+        if run.get("lambda_min_P1") is not None:
+            txt += f"; lambda_min(P1) = {run['lambda_min_P1']:.3g} (margin {run.get('P1_margin'):g})"
+        if run.get("witness_value") is not None:
+            txt += f"; rho^T Psi1 rho = {run['witness_value']:.3g} > 0 at its point"
+        out = [txt]
+        for para in textwrap.wrap("rejected: " + str(run.get("why_rejected", "")), 92):
+            out.append(f"    {para}")
+        return out
+
 
 # ---- numerical SDP (what a solver says, and why it is not believed) -------------
 
