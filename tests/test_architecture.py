@@ -139,3 +139,17 @@ def test_no_code_outside_the_families_compares_a_family_or_form_name():
         for hit in _name_comparisons(path.read_text(encoding="utf-8")):
             offenders.append(f"{path.relative_to(ROOT)}: {hit}")
     assert offenders == []
+
+
+#: Most lines a module of gainsynth/ or cli/ may have.
+MAX_MODULE_LINES = 500
+#: Modules still over the limit, each to be split by job (not by line count).  The list may
+#: only shrink: a module under the limit must leave it (the test fails on a stale entry).
+OVERSIZED: dict[str, str] = {}
+
+
+def test_no_module_is_over_the_size_limit():
+    sizes = {name: len(path.read_text(encoding="utf-8").splitlines()) for name, path in MODULES.items()}
+    over = {name for name, n in sizes.items() if n > MAX_MODULE_LINES}
+    assert over - set(OVERSIZED) == set(), {n: sizes[n] for n in over - set(OVERSIZED)}
+    assert set(OVERSIZED) - over == set(), "no longer oversized; drop from OVERSIZED"

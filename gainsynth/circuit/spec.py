@@ -1,5 +1,9 @@
 """Circuit descriptions: data classes, TOML parsing and validation.
 
+The disturbance signal (:class:`SinusoidalDisturbance`, its presets and its table) lives in
+:mod:`gainsynth.circuit.disturbance` and the typed TOML table reader in
+:mod:`gainsynth.circuit._table`; the disturbance's public names are re-exported here.
+
 A circuit is a sequence of contiguous segments, each flown by one STVSMC on
 one sliding surface (Table 1 of the paper).  The packaged ``paper.toml`` is the
 circuit of Tables 1-2; users can write their own file in the same format (see
@@ -17,8 +21,9 @@ from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
-
+from gainsynth.circuit._table import Table as _Table
+from gainsynth.circuit.disturbance import (DISTURBANCE_PRESETS, SinusoidalDisturbance,
+                                           parse_disturbance, resolve_disturbance)
 from gainsynth.circuit.errors import CircuitError
 from gainsynth.circuit.surfaces import (
     AXIS_INDEX,
@@ -57,75 +62,6 @@ INTEGRATOR_MODES = ("reset", "carry", "free-running")
 REFERENCE_RULES = ("absolute", "previous", "start")
 #: Origin of the time argument of surfaces that depend on time (29).
 TIME_ORIGINS = ("segment", "circuit")
-#: Known disturbance kinds (TOML ``[disturbance] kind``).
-DISTURBANCE_KINDS = ("sine", "constant", "none")
-
-
-# --------------------------------------------------------------------------
-# disturbance
-# --------------------------------------------------------------------------
-@dataclass(frozen=True)
-class SinusoidalDisturbance:
-    """Per-axis matched disturbance signal ``xi_i(t) = A_i sin(w_i t + phi_i) + b_i``.
-
-    This is the signal the simulated vehicle feels.  It is not the bound
-    assumption ``||xi|| <= L`` of the certificates (:class:`gainsynth.gains.DisturbanceBound`);
-    :meth:`bound` and :meth:`rate_bound` give the ``L`` and ``L_dot`` it satisfies.
-
-    Parameters
-    ----------
-    kind : {"sine", "constant", "none"}
-        Family name (kept for reports).
-    amplitude, frequency, phase, offset : tuple of 3 floats
-        ``A`` (m/s^2), ``w`` (rad/s), ``phi`` (rad), ``b`` (m/s^2).
-    name : str
-        Label used in reports (preset name or ``kind``).
-    """
-
-    kind: str = "none"
-    amplitude: tuple = (0.0, 0.0, 0.0)
-    frequency: tuple = (0.0, 0.0, 0.0)
-    phase: tuple = (0.0, 0.0, 0.0)
-    offset: tuple = (0.0, 0.0, 0.0)
-    name: str = ""
-
-    def __call__(self, t):
-        """Evaluate the disturbance at time(s) ``t``; returns shape ``t.shape + (3,)``."""
-        t = np.asarray(t, dtype=float)[..., None]
-        return (np.asarray(self.amplitude) * np.sin(np.asarray(self.frequency) * t
-                                                    + np.asarray(self.phase))
-                + np.asarray(self.offset))
-
-    def kernel_arrays(self):
-        """``(amplitude, frequency, phase, offset)`` as float arrays for the kernel."""
-        return tuple(np.asarray(v, dtype=float) for v in
-                     (self.amplitude, self.frequency, self.phase, self.offset))
-
-    def bound(self):
-        """``L`` with ``||xi(t)|| <= L`` for all ``t``: ``sqrt(sum_i (|A_i| + |b_i|)^2)``.
-
-        Attained when every axis peaks at once (the paper's 0.35 sin(3.5 t) on all
-        three axes gives ``0.35 sqrt(3)``, :data:`gainsynth.gains.PAPER_L`).
-        """
-        return math.sqrt(sum((abs(a) + abs(b)) ** 2 for a, b in zip(self.amplitude, self.offset, strict=True)))
-
-    def rate_bound(self):
-        """``L_dot`` with ``||d xi/dt|| <= L_dot``: ``sqrt(sum_i (A_i w_i)^2)``."""
-        return math.sqrt(sum((a * w) ** 2 for a, w in zip(self.amplitude, self.frequency, strict=True)))
-
-    def describe(self):
-        """JSON-serialisable description (with the bounds ``L`` and ``L_dot``)."""
-        return {"name": self.name or self.kind, "kind": self.kind,
-                "amplitude": list(self.amplitude), "frequency": list(self.frequency),
-                "phase": list(self.phase), "offset": list(self.offset),
-                "L": self.bound(), "L_dot": self.rate_bound()}
-
-
-#: Named disturbances accepted by ``run_circuit(disturbance=...)`` and the CLI.
-DISTURBANCE_PRESETS = {
-    "paper": SinusoidalDisturbance("sine", (0.35,) * 3, (3.5,) * 3, (0.0,) * 3, (0.0,) * 3, "paper"),
-    "none": SinusoidalDisturbance("none", name="none"),
-}
 
 
 # --------------------------------------------------------------------------
@@ -272,72 +208,6 @@ class Circuit:
 # --------------------------------------------------------------------------
 # parsing helpers
 # --------------------------------------------------------------------------
-class _Table:
-    """Typed access to one TOML table with error messages that name the place."""
-
-    def __init__(self, data, where, allowed):
-        if not isinstance(data, Mapping):
-            raise CircuitError(f"{where}: expected a table, got {type(data).__name__}")
-        self.data, self.where = data, where
-        unknown = sorted(set(data) - set(allowed))
-        if unknown:
-            raise CircuitError(f"{where}: unknown field {unknown[0]!r} "
-                               f"(allowed: {', '.join(sorted(allowed))})")
-
-    def has(self, key):
-        return key in self.data
-
-    def _get(self, key, default, required):
-        if key not in self.data:
-            if required:
-                raise CircuitError(f"{self.where}: missing field {key!r}")
-            return default, False
-        return self.data[key], True
-
-    def number(self, key, default=None, *, required=True, check=None, what=""):
-        value, present = self._get(key, default, required)
-        if not present:
-            return value
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise CircuitError(f"{self.where}: field {key!r} must be a finite number, got {value!r}")
-        value = float(value)
-        if check is not None and not check(value):
-            raise CircuitError(f"{self.where}: field {key!r} must be {what}, got {value!r}")
-        return value
-
-    def vector(self, key, default=None, *, required=True, length=3, scalar_ok=False,
-               check=None, what=""):
-        value, present = self._get(key, default, required)
-        if not present:
-            return value
-        if scalar_ok and isinstance(value, (int, float)) and not isinstance(value, bool):
-            value = [value] * length
-        if (not isinstance(value, list) or len(value) != length
-                or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
-                       for v in value)):
-            shape = f"a list of {length} finite numbers" + (" or a number" if scalar_ok else "")
-            raise CircuitError(f"{self.where}: field {key!r} must be {shape}, got {value!r}")
-        out = tuple(float(v) for v in value)
-        if check is not None and not all(check(v) for v in out):
-            raise CircuitError(f"{self.where}: field {key!r} must have entries {what}, got {value!r}")
-        return out
-
-    def choice(self, key, choices, default=None, *, required=False):
-        value, present = self._get(key, default, required)
-        if not present:
-            return value
-        if not isinstance(value, str) or value not in choices:
-            raise CircuitError(f"{self.where}: field {key!r} must be one of "
-                               f"{', '.join(repr(c) for c in choices)}, got {value!r}")
-        return value
-
-    def string(self, key, default="", *, required=False):
-        value, present = self._get(key, default, required)
-        if present and not isinstance(value, str):
-            raise CircuitError(f"{self.where}: field {key!r} must be a string, got {value!r}")
-        return value
-
-
 def _positive(v):
     return v > 0.0
 
@@ -422,56 +292,6 @@ def _parse_segment(index, data, source):
                    reference_from=rule, reference_offset=offset, time_origin=time_origin,
                    expected_start=table.vector("expected_start", None, required=False),
                    expected_end=table.vector("expected_end", None, required=False))
-
-
-def _parse_disturbance(data, where):
-    table = _Table(data, where, {"kind", "name", "amplitude", "frequency", "phase", "value"})
-    kind = table.choice("kind", DISTURBANCE_KINDS, required=True)
-    name = table.string("name", kind)
-    zero = (0.0, 0.0, 0.0)
-    if kind == "sine":
-        return SinusoidalDisturbance("sine", table.vector("amplitude", scalar_ok=True),
-                           table.vector("frequency", scalar_ok=True),
-                           table.vector("phase", zero, required=False, scalar_ok=True), zero, name)
-    extra = sorted({"amplitude", "frequency", "phase"} & set(data))
-    if extra:
-        raise CircuitError(f"{where}: field {extra[0]!r} is not used by kind = {kind!r}")
-    if kind == "constant":
-        return SinusoidalDisturbance("constant", offset=table.vector("value", scalar_ok=True), name=name)
-    if table.has("value"):
-        raise CircuitError(f"{where}: field 'value' is not used by kind = 'none'")
-    return SinusoidalDisturbance("none", name=name)
-
-
-def resolve_disturbance(spec, *, where="disturbance"):
-    """Turn a run option into a :class:`SinusoidalDisturbance`.
-
-    Parameters
-    ----------
-    spec : SinusoidalDisturbance, str or mapping
-        An object, a preset name from :data:`DISTURBANCE_PRESETS`, or a table
-        in the TOML ``[disturbance]`` format.
-    where : str
-        Name of the option, the prefix of error messages (``"--disturbance"`` in the CLI).
-
-    Returns
-    -------
-    SinusoidalDisturbance
-
-    Raises
-    ------
-    CircuitError
-        Unknown preset name or malformed table.
-    """
-    if isinstance(spec, SinusoidalDisturbance):
-        return spec
-    if isinstance(spec, str):
-        if spec not in DISTURBANCE_PRESETS:
-            raise CircuitError(f"{where}: unknown disturbance {spec!r} (known: {', '.join(DISTURBANCE_PRESETS)})")
-        return DISTURBANCE_PRESETS[spec]
-    if isinstance(spec, Mapping):
-        return _parse_disturbance(spec, where)
-    raise CircuitError(f"{where}: expected a disturbance name or table, got {type(spec).__name__}")
 
 
 # --------------------------------------------------------------------------
@@ -574,7 +394,7 @@ def parse_circuit(data, source="<memory>"):
         if not math.isclose(prev.t1, seg.t0, rel_tol=0.0, abs_tol=1e-9):
             raise CircuitError(f"{source}: {seg.label}: field 't0' must equal t1 = {prev.t1!r} of "
                                f"{prev.label} (segments are contiguous), got {seg.t0!r}")
-    disturbance = (_parse_disturbance(data["disturbance"], f"{source}: [disturbance]")
+    disturbance = (parse_disturbance(data["disturbance"], f"{source}: [disturbance]")
                    if "disturbance" in data else defaults.disturbance)
     circuit = Circuit(
         name=head.string("name", Path(source).stem),
