@@ -1,9 +1,11 @@
 """gainsynth: checkable stability certificates for the vector super-twisting loop.
 
-The pipeline reads one way::
+The pipeline reads one way (docs/architecture.md has the module map)::
 
-    closed_loop -> symbolic (decomposition) -> families (certificate family) -> solve
-    -> verify (float + exact re-check) -> simulation (cross-check) -> report
+    closed_loop (the loop) -> symbolic, patterns (decomposition) -> families (certificate
+    family: base, hooks, registry; prop1/, ellipsoid, finite-time) -> conic, solve (solve)
+    -> verify (float + exact re-check) -> simulation (cross-check)
+    -> pipeline, certfile, sweep, report, check (report)
 
 Public API (everything below is importable as ``gainsynth.<name>``; heavy modules load
 on first use, so ``import gainsynth`` stays light):
@@ -20,7 +22,8 @@ Explore
 Errors
     GainsynthError, BadInputError, CrossCheckViolation
 
-Everything is importable without the CLI (``gainsynth.cli``).
+Everything is importable without the CLI (``gainsynth.cli``, the checkout's top-level
+``cli/`` folder, installed as this subpackage).
 
 Examples
 --------

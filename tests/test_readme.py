@@ -24,3 +24,14 @@ def test_readme_starts_with_exactly_two_setup_lines():
     assert len(first) == 2
     assert first[0].startswith("pip install . ") and "gainsynth certify --k 30 1 0.5 0.001" in first[0]
     assert '".[test]"' in first[1] and "pytest" in first[1]
+
+
+def test_readme_layout_lists_every_top_level_module_and_subpackage():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    layout = text[text.index("## Layout"):]
+    pkg = ROOT / "gainsynth"
+    modules = [p.stem for p in pkg.glob("*.py") if p.stem != "__init__"]
+    subpackages = [p.parent.name for p in pkg.glob("*/__init__.py")]
+    missing = [f"gainsynth/{m}.py" for m in modules if f"gainsynth/{m}.py" not in layout]
+    missing += [f"gainsynth/{p}/" for p in subpackages if not re.search(rf"(?<![\w.]){p}/", layout)]
+    assert missing == []
