@@ -1,9 +1,11 @@
 """gainsynth: checkable stability certificates for the vector super-twisting loop.
 
-The pipeline reads one way::
+The pipeline reads one way (docs/architecture.md has the module map)::
 
-    closed_loop -> symbolic (decomposition) -> families (certificate family) -> solve
-    -> verify (float + exact re-check) -> simulation (cross-check) -> report
+    closed_loop (the loop) -> symbolic, patterns (decomposition) -> families (certificate
+    family: base, hooks, registry; prop1/, ellipsoid, finite-time) -> conic, solve (solve)
+    -> verify (float + exact re-check) -> simulation (cross-check)
+    -> pipeline, certfile, sweep, report, check (report)
 
 Public API (everything below is importable as ``gainsynth.<name>``; heavy modules load
 on first use, so ``import gainsynth`` stays light):
@@ -20,7 +22,8 @@ Explore
 Errors
     GainsynthError, BadInputError, CrossCheckViolation
 
-Everything is importable without the CLI (``gainsynth.cli``).
+Everything is importable without the CLI (``gainsynth.cli``, the checkout's top-level
+``cli/`` folder, installed as this subpackage).
 
 Examples
 --------
@@ -35,12 +38,12 @@ import importlib
 from pathlib import Path as _Path
 from typing import Any
 
-__version__ = "0.1.0"
-
-from gainsynth.errors import BadInputError, CrossCheckViolation, GainsynthError  # noqa: E402
-from gainsynth.families.base import MethodResult, Recheck, Verdict  # noqa: E402
-from gainsynth.gains import DisturbanceBound, Gains  # noqa: E402
-from gainsynth.pipeline import CertifyReport, certify  # noqa: E402
+from gainsynth import _checkout
+from gainsynth._version import __version__
+from gainsynth.errors import BadInputError, CrossCheckViolation, GainsynthError
+from gainsynth.families.base import MethodResult, Recheck, Verdict
+from gainsynth.gains import DisturbanceBound, Gains
+from gainsynth.pipeline import CertifyReport, certify
 
 #: Public names loaded on first use: name -> module.
 _LAZY = {
@@ -75,11 +78,7 @@ def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_LAZY))
 
 
-# The Typer app lives in the top-level folder ``cli/`` of the source tree and is installed
-# as ``gainsynth/cli`` (pyproject's package-dir).  Run from a source checkout (tests, a
-# plain ``pip install .`` next to the checkout, a git worktree) this package is the source
-# folder, which has no ``cli/``: let ``gainsynth.cli`` resolve to the checkout's ``cli/``.
-_here = _Path(__file__).resolve().parent
-if not (_here / "cli").is_dir() and (_here.parent / "cli" / "app.py").is_file():
-    __path__.append(str(_here.parent))
-del _here
+
+# From a source checkout, ``gainsynth.cli`` is the checkout's top-level ``cli/`` (installed,
+# it is a real subpackage); see gainsynth/_checkout.py.
+_checkout.install(_Path(__file__).parent)

@@ -1,4 +1,4 @@
-"""Text from a file, made safe to print on a terminal or embed in a report.
+"""Text for people: values from a file made safe to print, and long numbers abbreviated.
 
 A certificate file, a sweep's ``results.jsonl`` or a check file is an adversary: a carriage
 return in a stated verdict can paint ``certificate valid`` over the line saying the file is
@@ -6,10 +6,16 @@ invalid, an ANSI escape can clear or recolour it, a bidi override can reorder it
 field would be echoed whole.  :func:`printable` escapes every such character visibly (nothing
 is dropped silently) and cuts long values.  Its output is also legal XML 1.0 character data
 (no C0 control, lone surrogate, U+FFFE or U+FFFF is left), so JUnit files can use it as is.
+:func:`fmt`, :func:`abbreviate` and :func:`abbreviate_numbers` shorten numbers in text output (the
+JSON always keeps numbers whole).
 """
 from __future__ import annotations
 
-__all__ = ["DEFAULT_LIMIT", "LINE_LIMIT", "printable"]
+import re
+from fractions import Fraction
+
+__all__ = ["DEFAULT_LIMIT", "LINE_LIMIT", "printable", "ABBREVIATE_DIGITS", "fmt", "abbreviate",
+           "abbreviate_numbers"]
 
 #: Characters of a value shown before it is abbreviated (``... (N characters)``).
 DEFAULT_LIMIT = 200
@@ -69,3 +75,32 @@ def printable(value: object, limit: int = DEFAULT_LIMIT) -> str:
         used += len(piece)
     return "".join(pieces)
 
+
+#: Rationals longer than this are abbreviated in text output (the JSON keeps them whole).
+ABBREVIATE_DIGITS = 24
+
+
+def fmt(x) -> str:
+    """A float to 4 significant digits; anything else as ``str``."""
+    return f"{x:.4g}" if isinstance(x, float) else str(x)
+
+
+def abbreviate(q: str) -> str:
+    """A long exact rational "p/q" as "1.2346e+05 (exact: 213 digits)"; short ones unchanged."""
+    if len(q) <= ABBREVIATE_DIGITS:
+        return q
+    try:
+        x = Fraction(q)
+    except (ValueError, ZeroDivisionError):
+        return q[:ABBREVIATE_DIGITS] + "..."
+    digits = sum(c.isdigit() for c in q)
+    try:
+        approx = f"{float(x):.6g}"
+    except OverflowError:
+        approx = ("-" if x < 0 else "") + f"~1e{len(str(abs(x.numerator))) - len(str(x.denominator))}"
+    return f"{approx} (exact: {digits} digits)"
+
+
+def abbreviate_numbers(text: str) -> str:
+    """Abbreviate every long rational or integer inside ``text``."""
+    return re.sub(r"-?\d+(?:/\d+)?", lambda m: abbreviate(m.group(0)), text)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gainsynth import __version__
+from gainsynth._version import __version__
 from gainsynth._io import atomic_write, check_writable
 from gainsynth._strict import MAX_JSON_BYTES, load_json, parse_number, parse_rational
 from gainsynth._text import LINE_LIMIT, printable

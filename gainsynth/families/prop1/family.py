@@ -1,7 +1,7 @@
 """The ``prop1`` family: the paper's Proposition 1, checked truthfully.
 
 Its verdict is ``infeasible`` for every gain set, with two independent proofs built in
-:mod:`gainsynth.families.prop1_lmi` (exact witness, facial reduction).  With the option
+:mod:`gainsynth.families.prop1.lmi` (exact witness, facial reduction).  With the option
 ``solver`` the LMIs are also posed to CLARABEL or SCS, to show what a solver says and why its
 answer is rejected by the independent re-check.
 """
@@ -15,10 +15,10 @@ import numpy as np
 from gainsynth import patterns
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import MethodResult, Recheck, Verdict, build_options
-from gainsynth.families.prop1_lmi import (P1_MARGIN, Prop1Data, Witness, descriptor_lmi, exact_structural_check,
+from gainsynth.families.prop1.lmi import (P1_MARGIN, Prop1Data, Witness, descriptor_lmi, exact_structural_check,
                                          exact_system,
                                          kron_full, numeric_lmi, witness, witness_form_holds, witness_value)
-from gainsynth.families.prop1_symbolic import structural_proof
+from gainsynth.families.prop1.symbolic import structural_proof
 from gainsynth.families.schema import Schema
 from gainsynth.gains import DisturbanceBound, Gains, decimal_fraction, positive
 
@@ -155,9 +155,35 @@ class Prop1Family:
 
     def explain(self, gains: Gains, disturbance: DisturbanceBound, options: Any = None) -> str:
         """The derivation and both proofs with the user's numbers."""
-        from gainsynth.explain import explain_prop1
+        from gainsynth.families.prop1.explain import explain_prop1
         opts = build_options(Prop1Options, self.name, options)
         return explain_prop1(gains, disturbance, gamma=opts.gamma, beta=opts.beta)
+
+    # ---- optional hooks (gainsynth.families.hooks): the verdict line of `gainsynth certify`
+    def summary(self, result: MethodResult) -> str | None:
+        """The exact witness ``v`` with ``A1 v = 0`` (long rationals abbreviated); None without one."""
+        from gainsynth._text import abbreviate
+        e = result.evidence
+        if "witness" not in e:
+            return None
+        return f"witness v = ({', '.join(abbreviate(x) for x in e['witness']['v'])}), A1 v = 0 exactly"
+
+    def details(self, result: MethodResult) -> list[str]:
+        """With the option ``solver``: what the solver said and why its point was rejected."""
+        import textwrap
+        run = result.evidence.get("solver_run")
+        if not run:
+            return []
+        sol = run.get("solver", {})
+        txt = f"    {sol.get('solver')} says {sol.get('raw_status')}"
+        if run.get("lambda_min_P1") is not None:
+            txt += f"; lambda_min(P1) = {run['lambda_min_P1']:.3g} (margin {run.get('P1_margin'):g})"
+        if run.get("witness_value") is not None:
+            txt += f"; rho^T Psi1 rho = {run['witness_value']:.3g} > 0 at its point"
+        out = [txt]
+        for para in textwrap.wrap("rejected: " + str(run.get("why_rejected", "")), 92):
+            out.append(f"    {para}")
+        return out
 
 
 #: Keys a stored prop1 proof may carry besides its free variables (none today).
