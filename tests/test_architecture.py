@@ -130,11 +130,16 @@ def test_name_comparison_pattern_catches_the_usual_spellings():
     assert not any(_name_comparisons(line) for line in missed)
 
 
-def test_no_code_outside_the_families_compares_a_family_or_form_name():
-    """Dispatch on a family or form goes through the family (its hooks) or the registries in families/."""
+#: The only modules that may name a family or a form: the registries and the ellipsoid's planning module.
+NAMING_MODULES = ("gainsynth.families.registry", "gainsynth.families.ellipsoid_registry",
+                  "gainsynth.families.ellipsoid_plan")
+
+
+def test_no_code_outside_the_registries_and_planning_compares_a_family_or_form_name():
+    """Dispatch on a family or form goes through the family (its hooks), the form objects or the registries."""
     offenders = []
     for name, path in MODULES.items():
-        if name.startswith("gainsynth.families."):
+        if name in NAMING_MODULES:
             continue
         for hit in _name_comparisons(path.read_text(encoding="utf-8")):
             offenders.append(f"{path.relative_to(ROOT)}: {hit}")

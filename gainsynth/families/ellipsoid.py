@@ -40,7 +40,7 @@ from gainsynth.families.base import MethodResult, Recheck, Verdict, build_option
 from gainsynth.families.ellipsoid_certificate import EllipsoidCertificate
 from gainsynth.families.ellipsoid_exact import FLOAT_REL_MARGIN, S0, Normalisation, to_jsonable
 from gainsynth.families.ellipsoid_form import Found, SearchLog
-from gainsynth.families.ellipsoid_plan import plan_certify
+from gainsynth.families.ellipsoid_plan import plan_certify, unknown_reason
 from gainsynth.families.ellipsoid_registry import FORM_NAMES, FORMS
 from gainsynth.families.ellipsoid_search import _CACHE
 from gainsynth.families.ellipsoid_verify import recheck_data
@@ -133,15 +133,7 @@ class EllipsoidFamily:
         nz = Normalisation.of(gains, disturbance.L)
         best, log = plan_certify(nz, opts.forms, opts.bisect_steps)
         if best is None:
-            why = ("no solved point passed the margin and the exact re-check "
-                   f"(forms tried: {', '.join(log.tried) or 'none'})")
-            if nz.kappa[1] > 0 and nz.kappa[3] == 0:
-                why += ("; for k2 > 0 with k4 = 0 the global 3-state form has no certificate (theory.md "
-                        "§II.2b), and neither the gsta form's inner LMI (§II.8) nor a region link (§II.9) "
-                        "was feasible on the region the energy outer argument needs")
-                if not (opts.forms is not None and "gsta-curve" in opts.forms):
-                    why += ("; its slower curve variant (theory.md §II.8b, 20-70 s) is tried when asked "
-                            "for: --form gsta-curve")
+            why = unknown_reason(nz, log, opts.forms)
             return self._unknown(why, log, t_start)
         return self._result(disturbance, best, log, t_start, opts.x0)
 
@@ -201,7 +193,7 @@ class EllipsoidFamily:
         if result.verdict is not Verdict.CERTIFIED or cert is None or not cert.exact:
             return None
         form = FORMS[cert.form]
-        return {"kind": "ellipsoid", "form": cert.form, "exact": to_jsonable(form.free_variables(cert.exact)),
+        return {"kind": self.name, "form": cert.form, "exact": to_jsonable(form.free_variables(cert.exact)),
                 "claimed": {"S_norm": cert.S_norm, "Z_norm": cert.Z_norm, "S_bound_kind": cert.S_bound_kind},
                 "floats": {"P": np.asarray(cert.P, dtype=float).tolist(), "alpha1": cert.alpha1,
                            "alpha2": cert.alpha2, "tau": [float(t) for t in cert.tau],
@@ -213,7 +205,7 @@ class EllipsoidFamily:
         re-checks every block exactly and re-derives the bounds, which the claims must not beat.
         Anything less re-derives ``unknown`` (no infeasibility proofs); data off the form's schema
         raises :class:`~gainsynth.families.ellipsoid_form.CertificateDataError` (exit 2)."""
-        if not isinstance(data, dict) or data.get("kind") != "ellipsoid":
+        if not isinstance(data, dict) or data.get("kind") != self.name:
             return Recheck(Verdict.UNKNOWN, "no ellipsoid certificate in the evidence")
         ok, detail, bounds = recheck_data(data, gains, disturbance)
         return Recheck(Verdict.CERTIFIED if ok else Verdict.UNKNOWN, detail, bounds if ok else {})

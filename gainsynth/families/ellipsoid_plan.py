@@ -22,11 +22,12 @@ from gainsynth.families.ellipsoid_exact import Normalisation, d2_candidates
 from gainsynth.families.ellipsoid_form import EllipsoidForm, Found, SearchLog
 from gainsynth.families.ellipsoid_gsta import GSTA, best_outer
 from gainsynth.families.ellipsoid_gsta2 import GSTA_CURVE
+from gainsynth.families.ellipsoid_region import ENERGY_ARGUMENT
 from gainsynth.families.ellipsoid_registry import FORMS, REGION, recheck
 from gainsynth.families.ellipsoid_search import search
 from gainsynth.families.ellipsoid_whole_space import ENERGY, THREE_STATE, TWO_STATE, WholeSpaceForm
 
-__all__ = ["plan_certify", "LOOSE_Z", "LOOSE_TRIES", "LOOSE_GAIN", "WHOLE_SPACE_ORDER"]
+__all__ = ["plan_certify", "unknown_reason", "LOOSE_Z", "LOOSE_TRIES", "LOOSE_GAIN", "WHOLE_SPACE_ORDER"]
 
 #: The whole-space forms in the order they are tried (the 3-state form's alpha2 > 0 gives Lemma 1's
 #: exponential estimate; the energy form, alpha2 = 0, is its fallback when both apply).
@@ -56,7 +57,7 @@ def _allowed(form: EllipsoidForm, forms: tuple[str, ...] | None) -> bool:
 def _region(nz: Normalisation, best: Found | None, log: SearchLog, bisect_steps: int) -> Found | None:
     """Region links from the energy argument (``best`` None) or from ``best``; kept when tighter."""
     if best is None:
-        outer = {"kind": "energy", **best_outer(nz.kappa[1], nz.kappa[2])}
+        outer = {"kind": ENERGY_ARGUMENT, **best_outer(nz.kappa[1], nz.kappa[2])}
         z_beat = float("inf")
     else:
         if not best.form.may_be_outer:
@@ -144,3 +145,17 @@ def _tighter(nz, best: Found, plan, log: SearchLog, bisect_steps: int) -> Found:
             break
         best = got
     return best
+
+
+def unknown_reason(nz: Normalisation, log: SearchLog, forms: tuple[str, ...] | None) -> str:
+    """Why nothing was certified: what was tried, and for k2 > 0 = k4 what else could help."""
+    why = ("no solved point passed the margin and the exact re-check "
+           f"(forms tried: {', '.join(log.tried) or 'none'})")
+    if nz.kappa[1] > 0 and nz.kappa[3] == 0:
+        why += ("; for k2 > 0 with k4 = 0 the global 3-state form has no certificate (theory.md "
+                "§II.2b), and neither the gsta form's inner LMI (§II.8) nor a region link (§II.9) "
+                "was feasible on the region the energy outer argument needs")
+        if not _allowed(GSTA_CURVE, forms):
+            why += ("; its slower curve variant (theory.md §II.8b, 20-70 s) is tried when asked "
+                    f"for: --form {GSTA_CURVE.name}")
+    return why

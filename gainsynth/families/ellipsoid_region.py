@@ -43,6 +43,9 @@ from gainsynth.families.ellipsoid_whole_space import (WHOLE_SPACE_DERIVED, WHOLE
 
 __all__ = ["REGION_PATTERN", "RegionSDP", "RegionForm", "region_links", "link_bound"]
 
+#: The kind of the k4 = 0 energy outer argument (theory.md §II.8), as files store it; the other kind
+#: is "certificate".  Not the energy *form*: an argument about E(S, Z), not a V.
+ENERGY_ARGUMENT = "energy"
 #: The search's stand-in pattern for a link (alpha2 = 0 start, no structure): links are 3-state data.
 REGION_PATTERN = ZeroPattern("region")
 #: The region's radius sits this much above the outer bound (relative, in s = ||S||^(1/2)).
@@ -163,7 +166,7 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
     passed its own exact check; the caller re-checks the whole chain (:func:`verify_region_data`)
     before anything is reported."""
     sh = nz.sh
-    r_prev = (outer["r_K"] * sh * sh if outer["kind"] == "energy"
+    r_prev = (outer["r_K"] * sh * sh if outer["kind"] == ENERGY_ARGUMENT
               else _r_of(outer["form"].bounds(outer["ex"])))
     if r_prev is None:
         return None
@@ -172,7 +175,7 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
     best_z = math.inf          # a first link looser than the outer set still shrinks the region
     for _ in range(MAX_LINKS):
         # from the energy argument's r_K (far above the attractor) the smallest region comes first
-        j_start = 0 if (outer["kind"] == "energy" and not links) else J_START
+        j_start = 0 if (outer["kind"] == ENERGY_ARGUMENT and not links) else J_START
         link = _link(nz, _sbar_above(r_prev, sh), base_form, search_fn, statuses, tally, bisect_steps, j_start)
         if link is None:
             break
@@ -188,7 +191,7 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
         r_prev = r_next
     if not links or best_z >= z_to_beat * (1 - LINK_GAIN):
         return None
-    out_data = ({"kind": "energy", "mu": outer["mu"], "sL": outer["sL"]} if outer["kind"] == "energy"
+    out_data = ({"kind": ENERGY_ARGUMENT, "mu": outer["mu"], "sL": outer["sL"]} if outer["kind"] == ENERGY_ARGUMENT
                 else {"kind": "certificate", "form": outer["form"], "ex": outer["ex"]})
     return {"form": "region", "k": nz.k, "L": nz.L, "outer": out_data, "links": links}
 
@@ -351,9 +354,9 @@ class RegionForm:
             links.append(link)
         os_ = Schema(st.raw("outer"), "ellipsoid (region).outer", ("kind",), ("mu", "sL", "form", "ex"))
         kind = os_.string("kind")
-        if kind == "energy":
+        if kind == ENERGY_ARGUMENT:
             Schema(os_.obj, "ellipsoid (region).outer", ("kind", "mu", "sL"))
-            outer = {"kind": "energy", "mu": os_.rational("mu"), "sL": os_.rational("sL")}
+            outer = {"kind": ENERGY_ARGUMENT, "mu": os_.rational("mu"), "sL": os_.rational("sL")}
         elif kind == "certificate":
             Schema(os_.obj, "ellipsoid (region).outer", ("kind", "ex"), ("form",))
             oex = os_.raw("ex")
@@ -373,8 +376,8 @@ class RegionForm:
 
     def free_variables(self, ex: dict) -> dict:
         outer = ex["outer"]
-        if outer["kind"] == "energy":
-            o = {"kind": "energy", "mu": outer["mu"], "sL": outer["sL"]}
+        if outer["kind"] == ENERGY_ARGUMENT:
+            o = {"kind": ENERGY_ARGUMENT, "mu": outer["mu"], "sL": outer["sL"]}
         else:
             o = {"kind": "certificate", "form": outer["form"].name, "ex": outer["form"].free_variables(outer["ex"])}
         links = [{key: lk["d2_used"] if key == "d2" else lk[key] for key in LINK_FREE} for lk in ex["links"]]
@@ -417,7 +420,7 @@ class RegionForm:
         fails: list = []
         outer = ex["outer"]
         r_prev = None                  # the previous set's bound on ||S|| (physical, exact)
-        if outer["kind"] == "energy":
+        if outer["kind"] == ENERGY_ARGUMENT:
             kap = normalised_kappa(k, Lq)
             oc = outer_constants(kap[1], kap[2], outer["mu"], outer["sL"])
             if kap[3] != 0 or oc is None:
