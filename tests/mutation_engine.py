@@ -153,9 +153,6 @@ class Verifier:
 
     def _start(self) -> None:
         parent, child = self._ctx.Pipe()
-        env_path = os.environ.get("PYTHONPATH", "")
-        if str(TREE) not in env_path.split(os.pathsep):
-            os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(TREE), env_path) if p)
         self._proc = self._ctx.Process(target=_worker, args=(child,), daemon=True)
         self._proc.start()
         self._conn = parent
@@ -198,10 +195,17 @@ class Outcome:
                 f", {tail[0][:200] if tail else ''!r})")
 
 
+def package_root() -> str:
+    """The folder the gainsynth under test was imported from (the tree, or site-packages for a plain
+    install): what a child interpreter needs on PYTHONPATH to run the same code."""
+    import gainsynth
+    return str(Path(gainsynth.__file__).resolve().parents[1])
+
+
 def verify_subprocess(path, timeout: float = 30.0) -> Outcome:
     """``gainsynth verify path`` in a fresh interpreter (a hang fails, it does not block)."""
     import subprocess
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(TREE), os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (package_root(), os.environ.get("PYTHONPATH", ""))
                                                        if p))
     t = time.perf_counter()
     try:

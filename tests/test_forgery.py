@@ -388,17 +388,27 @@ def test_attack6_gsta_kappa2_zero_or_missing(tmp_path, how):
 
 
 # ============================================================================ 7: writes (FIFO only)
-def test_attack7_save_does_not_replace_a_fifo(tmp_path):
-    fifo = tmp_path / "cert.fifo"
-    os.mkfifo(fifo)
-    env = dict(os.environ, PYTHONPATH=str(E.TREE))
+@pytest.mark.parametrize("kind", ["fifo", "chardev"])
+def test_attack7_save_does_not_replace_a_fifo_or_a_device(tmp_path, kind):
+    """``certify --save`` onto a FIFO or a character device (made inside tmp_path: a copy of
+    /dev/null's numbers, never the real one) is bad input (exit 2) and leaves it in place."""
+    fifo = tmp_path / f"cert.{kind}"
+    if kind == "fifo":
+        os.mkfifo(fifo)
+    else:
+        try:
+            os.mknod(fifo, stat.S_IFCHR | 0o600, os.makedev(1, 3))
+        except PermissionError:
+            pytest.skip("mknod of a character device needs privileges")
+    is_kind = stat.S_ISFIFO if kind == "fifo" else stat.S_ISCHR
+    env = dict(os.environ, PYTHONPATH=E.package_root())
     try:
         r = subprocess.run([sys.executable, "-c", "from gainsynth.cli import main; main()", "certify",
                             "--k", "30", "0", "0.5", "0", "--method", "ellipsoid", "--no-sim", "--save", str(fifo)],
                            capture_output=True, text=True, timeout=60, env=env)
     except subprocess.TimeoutExpired:
         pytest.fail("certify --save FIFO blocked (opened the FIFO for writing)")
-    assert stat.S_ISFIFO(os.lstat(fifo).st_mode), "the FIFO was replaced by a regular file"
+    assert is_kind(os.lstat(fifo).st_mode), f"the {kind} was replaced by a regular file"
     assert r.returncode == 2, (r.returncode, r.stderr)
 
 
