@@ -124,6 +124,8 @@ def load_certificate(path: str | Path) -> dict:
             raise BadInputError(f"{path}: missing field {name!r}")
     if not isinstance(doc["methods"], dict) or not doc["methods"]:
         raise BadInputError(f"{path}: field 'methods' must be a non-empty object")
+    if "passed" in doc and not isinstance(doc["passed"], bool):
+        raise BadInputError(f"{path}: field 'passed' must be true or false")
     return doc
 
 

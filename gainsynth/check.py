@@ -250,13 +250,18 @@ def load_check_file(path: Path) -> tuple[list[GainSetSpec], dict]:
                 except BadInputError as exc:
                     raise bad(f, str(exc)) from None
         disturbance = DisturbanceBound.with_defaults(dist_args.get("L"), dist_args.get("L_dot"))
+        raw_require = raw.get("require", DEFAULT_REQUIRE)
         try:
-            require = resolve_methods(raw.get("require", DEFAULT_REQUIRE))[0] if isinstance(
-                raw.get("require", DEFAULT_REQUIRE), str) else None
+            required = resolve_methods(raw_require) if isinstance(raw_require, str) else None
         except BadInputError as exc:
             raise bad("require", str(exc)) from None
-        if require is None:
+        if required is None:
             raise bad("require", f"must be a method name ({', '.join(ALL_METHODS)})")
+        if len(required) != 1:
+            # "all" (or a list) used to require only its first method: name one, run others with methods
+            raise bad("require", f"names the one method that must certify, got {printable(raw_require)!r} "
+                                 f"({len(required)} methods); list further methods under methods = [...]")
+        require = required[0]
         limits = {}
         for key in LIMITS:
             if key in raw:

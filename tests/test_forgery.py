@@ -373,18 +373,26 @@ def test_attack6_singular_P_with_declared_zero_rows(tmp_path):
     assert_dos_rejected(o, "singular P with declared zero rows")
 
 
-@pytest.mark.parametrize("how", ["zero", "missing", "short"])
-def test_attack6_gsta_kappa2_zero_or_missing(tmp_path, how):
+@pytest.mark.parametrize("how", ["zero", "short"])
+def test_attack6_gsta_kappa2_zero_or_short(tmp_path, how):
     doc = E.genuine("gsta-10-2-5-0")
     ex = doc["methods"]["ellipsoid"]["data"]["exact"]
     if how == "zero":
         ex["kappa"][1] = q(0)
-    elif how == "missing":
-        del ex["kappa"]
     else:
         ex["kappa"] = ex["kappa"][:1]
     o, _ = _sub(doc, tmp_path)
     assert_dos_rejected(o, f"gsta kappa {how}")
+
+
+def test_gsta_kappa_is_re_derived_so_a_file_without_it_still_verifies_its_genuine_claims(tmp_path):
+    """kappa is derived from the gains and L, never read: dropping it from a genuine file changes
+    nothing (exit 0 with the genuine bound); stating another one is refused (the cases above)."""
+    doc = E.genuine("gsta-10-2-5-0")
+    claimed = doc["methods"]["ellipsoid"]["data"]["claimed"]["S_norm"]
+    del doc["methods"]["ellipsoid"]["data"]["exact"]["kappa"]
+    o, _ = _sub(doc, tmp_path)
+    assert o.code == 0 and f"||S|| <= {claimed:.6g}" in o.out, (o.code, o.out[-300:])
 
 
 # ============================================================================ 7: writes (FIFO only)
