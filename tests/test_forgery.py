@@ -443,3 +443,21 @@ def test_attack8_a_10MB_field_is_not_echoed_whole(verifier, tmp_path, where):
     o = verifier.run(["verify", str(E.write(doc, tmp_path / "big.json"))])
     assert o.out_len < 100_000, f"{o.out_len} characters echoed"
     assert_rejected(o, what=f"10 MB at {where}")
+
+
+def test_every_genuine_fixture_verifies_without_importing_a_solver():
+    """The fixtures were written by the main before the form redesign (derived values included):
+    each verifies in a fresh interpreter, and no solver module is imported on the way."""
+    import subprocess
+    import sys
+    code = ("import sys, json, pathlib\n"
+            "from gainsynth.certfile import verify_certificate\n"
+            "paths = sorted(pathlib.Path(sys.argv[1]).glob('*.json'))\n"
+            "bad = [p.name for p in paths if not verify_certificate(p).passed]\n"
+            "solvers = sorted({m.split('.')[0] for m in sys.modules} & {'cvxpy', 'clarabel', 'scs'})\n"
+            "print(json.dumps({'n': len(paths), 'bad': bad, 'solvers': solvers}))\n")
+    out = subprocess.run([sys.executable, "-c", code, str(E.CERT_DIR)], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    got = json.loads(out.stdout)
+    assert got == {"n": 8, "bad": [], "solvers": []}
