@@ -207,3 +207,15 @@ def test_a_derived_value_in_a_file_is_re_derived_not_read(form, certified, monke
         bad["exact"][key] = {"q": "12345"} if not isinstance(full[key], list) else [{"q": "7"}] * max(1, len(full[key]))
         with pytest.raises(CertificateDataError, match=key):
             fam.verify_data(bad, g, d)
+
+
+@pytest.mark.parametrize("claimed, k", [("2-state", (30, 1, 0.5, 0.001)), ("energy", (30, 0, 0.5, 0))])
+def test_a_form_named_for_gains_it_does_not_apply_to_is_malformed(claimed, k):
+    """Found by the mutation benchmark: a 3-state or energy file relabelled 2-state (or energy for
+    k4 = 0) reached the pattern table's ValueError, an internal error (exit 3)."""
+    g, d = Gains(*k), DisturbanceBound(L=0.6062, L_dot=None)
+    fam = EllipsoidFamily()
+    data = _through_json(fam.certificate_data(fam.certify(g, d), g, d))
+    data["form"] = claimed
+    with pytest.raises(CertificateDataError, match="does not apply to these gains"):
+        fam.verify_data(data, g, d)

@@ -82,7 +82,10 @@ def rebuild_whole_space(st: Schema, name: str, k: tuple, Lq: Fraction, s_units: 
         raise CertificateDataError(f"{st.where}.s_unit = {su} is not an s scale this form uses")
     kap = (Fraction(1), k[1] * Lq / k1**2, k[2] / k1**2, k[3] * Lq**2 / k1**4)
     nz = Normalisation(k, Lq, sh, kap, d2, su)
-    pattern = pattern_of(kap)
+    try:
+        pattern = pattern_of(kap)
+    except ValueError as exc:               # e.g. the 2-state form named for gains with k2 > 0
+        raise CertificateDataError(f"{st.where}: the form does not apply to these gains ({exc})") from None
     dz = nz.dz()
     derived = {"k": list(k), "L": Lq, "x_scale": list(nz.x_scale()), "fw": k1, "fu": k1 * k1 / Lq,
                "P_scale": [sh * dz[0], sh * sh * dz[1], Lq], "form": name,
