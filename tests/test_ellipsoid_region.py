@@ -9,8 +9,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from gainsynth.closed_loop import rhs
-from level_sets import on_level
+from level_sets import V_of, on_level, vdot_worst
 from gainsynth.families.base import Verdict
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.families.schema import CertificateDataError
@@ -59,22 +58,6 @@ def test_chain_and_lemma1_semantics(res):
     assert r.evidence["region"]["region_S"] == pytest.approx([float(x) for x in regions])
 
 
-def _V(P, S, Z):
-    r = np.linalg.norm(S)
-    z1 = S / math.sqrt(r) if r > 0 else np.zeros(3)
-    zeta = [z1, S, Z]
-    return sum(P[i, j] * zeta[i] @ zeta[j] for i in range(3) for j in range(3))
-
-
-def _vdot_worst(P, g, L, S, Z, h=1e-7):
-    """V' by central differences along (44), xi = L grad_S V/|grad_S V| (V' is affine in xi)."""
-    gS = np.array([(_V(P, S + h * e, Z) - _V(P, S - h * e, Z)) / (2 * h) for e in np.eye(3)])
-    xi = L * gS / np.linalg.norm(gS)
-    dS, dZ = rhs(S, Z, xi, g)
-    eps = 1e-7 * max(1e-3, np.linalg.norm(S) ** 0.5)
-    return (_V(P, S + eps * dS, Z + eps * dZ) - _V(P, S - eps * dS, Z - eps * dZ)) / (2 * eps)
-
-
 def test_vdot_claim_on_the_region_by_finite_differences(res):
     k, L, outer, r = res
     c = r.certificate
@@ -86,12 +69,12 @@ def test_vdot_claim_on_the_region_by_finite_differences(res):
         S0 = rng.normal(size=3) * math.sqrt(c.S_direct) * rng.uniform(0.01, 2.0)
         Z0 = rng.normal(size=3) * c.Z_norm
         for level in (1.0, 1.2, 2.0):
-            S, Z = on_level(lambda S, Z: _V(c.P, S, Z), S0, Z0, level)
+            S, Z = on_level(lambda S, Z: V_of(c.P, S, Z), S0, Z0, level)
             rr = np.linalg.norm(S)
             if rr == 0 or rr > region:
                 continue
             bound = -(c.alpha1 * rr ** -0.5 + c.alpha2) * (level - 1)
-            vd = _vdot_worst(c.P, g, L, S, Z)
+            vd = vdot_worst(c.P, g, L, S, Z)
             worst = max(worst, (vd - bound) / (1 + abs(vd) + abs(bound)))
             n += 1
     assert n > 300 and worst <= 1e-6
@@ -178,10 +161,10 @@ def test_the_claim_test_has_teeth_outside_the_region():
         S0 = rng.normal(size=3) * math.sqrt(region) * rng.uniform(0.01, 30)
         Z0 = rng.normal(size=3) * c.Z_norm * rng.uniform(0.1, 10)
         for level in (3.0, 30.0, 300.0, 3000.0):
-            S, Z = on_level(lambda S, Z: _V(c.P, S, Z), S0, Z0, level)
+            S, Z = on_level(lambda S, Z: V_of(c.P, S, Z), S0, Z0, level)
             rr = np.linalg.norm(S)
             if rr <= region:
                 continue
-            vd, bound = _vdot_worst(c.P, g, L, S, Z), -(c.alpha1 * rr ** -0.5) * (level - 1)
+            vd, bound = vdot_worst(c.P, g, L, S, Z), -(c.alpha1 * rr ** -0.5) * (level - 1)
             worst = max(worst, (vd - bound) / (1 + abs(vd) + abs(bound)))
     assert worst > 1e-3

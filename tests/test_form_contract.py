@@ -18,7 +18,6 @@ import math
 import numpy as np
 import pytest
 
-from gainsynth.closed_loop import rhs
 from gainsynth.families.base import Verdict
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.families.ellipsoid_conic import form_for
@@ -28,7 +27,7 @@ from gainsynth.families.schema import CertificateDataError
 from gainsynth.families.ellipsoid_registry import FORMS, recheck
 from gainsynth.families.ellipsoid_whole_space import WholeSpaceForm
 from gainsynth.gains import DisturbanceBound, Gains
-from level_sets import on_level
+from level_sets import V_of, on_level, vdot_worst
 
 
 class ToyForm(WholeSpaceForm):
@@ -100,22 +99,6 @@ def test_bounds_follow_from_the_free_variables_alone(form, certified, monkeypatc
     assert (b.S, b.Z, b.kind) == (c.S_norm, c.Z_norm, c.S_bound_kind)
 
 
-def _V(P, S, Z):
-    r = np.linalg.norm(S)
-    z1 = S / math.sqrt(r) if r > 0 else np.zeros(3)
-    zeta = [z1, S, Z]
-    return sum(P[i, j] * zeta[i] @ zeta[j] for i in range(3) for j in range(3))
-
-
-def _vdot_worst(P, g, L, S, Z, h=1e-7):
-    """V' by central differences along (44), xi = L grad_S V/|grad_S V| (V' is affine in xi)."""
-    gS = np.array([(_V(P, S + h * e, Z) - _V(P, S - h * e, Z)) / (2 * h) for e in np.eye(3)])
-    xi = L * gS / np.linalg.norm(gS)
-    dS, dZ = rhs(S, Z, xi, g)
-    eps = 1e-7 * max(1e-3, np.linalg.norm(S) ** 0.5)
-    return (_V(P, S + eps * dS, Z + eps * dZ) - _V(P, S - eps * dS, Z - eps * dZ)) / (2 * eps)
-
-
 @pytest.mark.parametrize("form", _params())
 def test_decay_claim_by_finite_differences_along_the_loop(form, certified, monkeypatch):
     g, d, r = certified(form, monkeypatch)
@@ -126,12 +109,12 @@ def test_decay_claim_by_finite_differences_along_the_loop(form, certified, monke
         S0 = rng.normal(size=3) * math.sqrt(c.S_direct) * rng.uniform(0.01, 2.0)
         Z0 = rng.normal(size=3) * c.Z_norm
         for level in (1.0, 1.3, 3.0):
-            S, Z = on_level(lambda S, Z: _V(c.P, S, Z), S0, Z0, level)
+            S, Z = on_level(lambda S, Z: V_of(c.P, S, Z), S0, Z0, level)
             rr = np.linalg.norm(S)
             if rr == 0 or rr > c.decay_region_S:
                 continue
             bound = -(c.alpha1 * rr ** -0.5 + c.alpha2) * (level - 1)
-            vd = _vdot_worst(c.P, g, d.L, S, Z)
+            vd = vdot_worst(c.P, g, d.L, S, Z)
             worst = max(worst, (vd - bound) / (1 + abs(vd) + abs(bound)))
             n += 1
     assert n > 200 and worst <= 1e-6, (n, worst)
@@ -219,3 +202,20 @@ def test_a_form_named_for_gains_it_does_not_apply_to_is_malformed(claimed, k):
     data["form"] = claimed
     with pytest.raises(CertificateDataError, match="does not apply to these gains"):
         fam.verify_data(data, g, d)
+
+
+@pytest.mark.parametrize("form", _params())
+def test_a_missing_free_variable_is_malformed_not_an_internal_error(form, certified, monkeypatch):
+    """Found by the mutation benchmark: the whole-space schema lists its free variables as optional
+    (older files lay them out otherwise), and a dropped P or alpha2 reached a KeyError (exit 3)."""
+    g, d, r = certified(form, monkeypatch)
+    fam = EllipsoidFamily()
+    data = _through_json(fam.certificate_data(r, g, d))
+    places = [data["exact"]] + (data["exact"]["links"] if "links" in data["exact"] else [])
+    for where in places:
+        for key in list(where):
+            bad = copy.deepcopy(data)
+            target = bad["exact"] if where is data["exact"] else bad["exact"]["links"][places.index(where) - 1]
+            del target[key]
+            with pytest.raises(CertificateDataError, match="missing field"):
+                fam.verify_data(bad, g, d)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any, NamedTuple, Protocol, runtime_checkable
@@ -87,6 +88,21 @@ class SearchLog:
     def count(self, status: str, n: int = 1) -> None:
         """Add ``n`` to the tally of ``status``."""
         self.statuses[status] += n
+
+    def first_passing(self, form: Any, candidates: Iterable[Any], check: Callable) -> tuple | None:
+        """``(ex, report)`` of the first candidate exact data (best first) that ``check(form, ex)``
+        passes, counting every exact check and every discard; ``None`` candidates are ones the
+        projection onto the form's identities could not make consistent."""
+        for ex in candidates:
+            self.exact_checks += 1
+            if ex is None:
+                self.count("discarded_by_projection")
+                continue
+            rep = check(form, ex)
+            if rep.passed:
+                return ex, rep
+            self.count("discarded_by_recheck")
+        return None
 
 
 @dataclass(frozen=True)

@@ -431,14 +431,7 @@ class GstaForm:
         log.n_solves += sum(statuses.values())
         log.statuses.update(statuses)
         log.tried.append(self.name)
-        for _level, alpha, P in cands:
-            log.exact_checks += 1
-            ex = exact_gsta(nz.k, nz.L, reg, alpha, P)
-            rep = check(self, ex)
-            if rep.passed:
-                return ex, rep
-            log.count("discarded_by_recheck")
-        return None
+        return log.first_passing(self, (exact_gsta(nz.k, nz.L, reg, alpha, P) for _level, alpha, P in cands), check)
 
 
 GSTA = GstaForm()

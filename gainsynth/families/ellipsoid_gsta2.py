@@ -369,13 +369,7 @@ class GstaCurveForm(GstaForm):
         log.tried.append(self.name)
         if got is None:
             return None
-        log.exact_checks += 1
-        ex = exact_curve_gsta(nz.k, nz.L, nz.kappa, got)
-        rep = check(self, ex)
-        if rep.passed:
-            return ex, rep
-        log.count("discarded_by_recheck")
-        return None
+        return log.first_passing(self, [exact_curve_gsta(nz.k, nz.L, nz.kappa, got)], check)
 
 
 GSTA_CURVE = GstaCurveForm()

@@ -76,8 +76,10 @@ def rebuild_whole_space(st: Schema, name: str, k: tuple, Lq: Fraction, s_units: 
         su = st.rational("s_unit")
     elif st.has("x_scale") and isinstance(st.raw("x_scale"), list) and len(st.raw("x_scale")) == 6:
         su = st.rational("x_scale", st.raw("x_scale")[1]) / sh       # older files: checked below
+    elif len(s_units) == 1:
+        su = s_units[0]                   # the whole-space forms have one s scale: nothing to store
     else:
-        su = s_units[0]
+        raise CertificateDataError(f"{st.where}: missing field 's_unit'")
     if su not in s_units:
         raise CertificateDataError(f"{st.where}.s_unit = {su} is not an s scale this form uses")
     kap = (Fraction(1), k[1] * Lq / k1**2, k[2] / k1**2, k[3] * Lq**2 / k1**4)
@@ -224,30 +226,15 @@ class WholeSpaceForm:
         sdp = sdp_for(pattern, d2)
         n0, s0 = sdp.n_solves, sdp.solver_seconds
         pts, polish = search(nzd, pattern, sdp, log.statuses, bisect_steps, outer=outer)
-        got = None
-        for _level, a1, a2, vals in pts:         # best float point first
-            got = self._check_point(nzd, pattern, vals, a1, a2, log, check)
-            if got is not None:
-                break
+        # best float point first; the robust polish only when none of them re-checks
+        got = log.first_passing(self, (exact_data(nzd, pattern, vals, a1, a2) for _level, a1, a2, vals in pts), check)
         if got is None and polish is not None:
             extra = polish()
             if extra is not None:
-                got = self._check_point(nzd, pattern, extra[3], extra[1], extra[2], log, check)
+                got = log.first_passing(self, [exact_data(nzd, pattern, extra[3], extra[1], extra[2])], check)
         log.n_solves += sdp.n_solves - n0
         log.solver_seconds += sdp.solver_seconds - s0
         return got
-
-    def _check_point(self, nz, pattern, vals, a1, a2, log: SearchLog, check):
-        log.exact_checks += 1
-        ex = exact_data(nz, pattern, vals, a1, a2)
-        if ex is None:
-            log.count("discarded_by_projection")
-            return None
-        rep = check(self, ex)
-        if not rep.passed:
-            log.count("discarded_by_recheck")
-            return None
-        return ex, rep
 
 
 THREE_STATE = WholeSpaceForm("3-state", ((30, 1, 0.5, 0.001), 0.6062))

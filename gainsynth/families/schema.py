@@ -45,15 +45,19 @@ class Schema:
         return key in self.obj
 
     def raw(self, key: str) -> Any:
+        """The stored value at ``key``; a missing one is malformed data (the schema may list a field as
+        optional because older files lay it out otherwise, but whoever reads it needs it)."""
+        if key not in self.obj:
+            raise CertificateDataError(f"{self.where}: missing field {key!r}")
         return self.obj[key]
 
     def rational(self, key: str, value: Any = None) -> Fraction:
         """The rational at ``key`` (an int or a decoded ``{"q": ...}``; never a bool or a float)."""
-        v = self.obj[key] if value is None else value
+        v = self.raw(key) if value is None else value
         return _rational(v, f"{self.where}.{key}")
 
     def vector(self, key: str, n: int | None) -> list[Fraction]:
-        v = self.obj[key]
+        v = self.raw(key)
         if not isinstance(v, (list, tuple)) or (n is not None and len(v) != n) or len(v) > MAX_ITEMS:
             raise CertificateDataError(f"{self.where}.{key} must be a list of {n if n is not None else 'at most 64'} "
                                 "rationals")
@@ -61,7 +65,7 @@ class Schema:
 
     def matrix(self, key: str, n: int, symmetric: bool = True) -> list[list[Fraction]]:
         """An n x n matrix of rationals (symmetric unless told otherwise)."""
-        v = self.obj[key]
+        v = self.raw(key)
         if not isinstance(v, (list, tuple)) or len(v) != n or any(not isinstance(r, (list, tuple)) or len(r) != n
                                                                   for r in v):
             raise CertificateDataError(f"{self.where}.{key} must be a {n}x{n} matrix of rationals")
@@ -71,7 +75,7 @@ class Schema:
         return M
 
     def string(self, key: str) -> str:
-        v = self.obj[key]
+        v = self.raw(key)
         if not isinstance(v, str):
             raise CertificateDataError(f"{self.where}.{key} must be a string")
         return v
