@@ -25,8 +25,10 @@ sys.path.insert(0, str(TREE))
 
 from gainsynth import pipeline  # noqa: E402
 from gainsynth.families import ellipsoid as E  # noqa: E402
-from gainsynth.families import ellipsoid_conic as C  # noqa: E402
-from gainsynth.families import ellipsoid_search as S  # noqa: E402
+from gainsynth.families.ellipsoid import sdp as C  # noqa: E402
+from gainsynth.families.ellipsoid import level_search as S  # noqa: E402
+from gainsynth.families.ellipsoid import plan as PLAN  # noqa: E402
+from gainsynth.families.ellipsoid.forms import whole_space as WS  # noqa: E402
 from gainsynth.families import finite_time as FT  # noqa: E402
 from gainsynth.families import prop1 as P1  # noqa: E402
 from gainsynth.gains import DisturbanceBound, Gains  # noqa: E402
@@ -56,8 +58,9 @@ def main(argv=None) -> None:
     n3 = max(2, round(args.points / n1))
     spec = GridSpec.build({"k1": f"5:50:{n1}", "k3": f"0.1:5:log{n3}"}, "all")
     print("command:", " ".join([sys.executable, *sys.argv]), f"; load average {os.getloadavg()}")
-    _timed(E, "search", "ellipsoid alpha-search (Clarabel + Python)")
-    _timed(E.EllipsoidFamily, "_verify_point", "ellipsoid exact data + re-check")
+    _timed(WS, "search", "ellipsoid alpha-search (Clarabel + Python)")
+    _timed(PLAN, "search", "ellipsoid alpha-search (Clarabel + Python)")      # what region links search with
+    _timed(PLAN, "recheck", "ellipsoid re-check (rebuild from free variables + verify)")
     _timed(pipeline, "_add_floors", "proven floors (the families' floors hook, pipeline._add_floors)")
     _timed(FT.FiniteTimeFamily, "certify", "finite-time")
     _timed(P1.Prop1Family, "certify", "prop1")
@@ -96,7 +99,8 @@ def main(argv=None) -> None:
         first.append(k)
         total.append(len(log))
         kap3 = float(E.Normalisation.of(g, p.values["L"]).kappa[2])
-        r = (float(res.certificate.exact["normalised"]["alpha1"]) / kap3) if res.certified else None
+        # the normalised alpha1 is the physical one over k1 (exact.physical_from_normalised)
+        r = (res.certificate.alpha1 / p.values["k1"] / kap3) if res.certified else None
         ends[r if r is None else round(r, 3)] += 1
         rows.append((p.gains[0], p.gains[2], kap3, r, len(log), res.evidence.get("form")))
     C.ConicEllipsoidSDP.solve = orig

@@ -271,7 +271,7 @@ def rationals_from_json(x: Any, *, field: str, max_depth: int = MAX_DEPTH, max_n
                         numeric_strings: bool = False) -> Any:
     """Every ``{"q": "p/q"}`` inside ``x`` as a Fraction (:func:`parse_rational`), recursively.
 
-    The strict inverse of ``ellipsoid_exact.to_jsonable``: lists stay lists, dicts stay dicts,
+    The strict inverse of ``ellipsoid.exact.to_jsonable``: lists stay lists, dicts stay dicts,
     other values are returned unchanged.  That writer stores every rational as ``{"q": ...}``
     and plain strings only for names (``3-state``), so a plain string that ``Fraction()`` could
     read (``"1e999999999"``, which it would compute for hours) is refused unless

@@ -93,7 +93,7 @@ def _source_digest() -> str:
     block builder (read as files: no import, so no cycle)."""
     here = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for f in (Path(__file__), here / "families" / "ellipsoid_conic.py", here / "families" / "ellipsoid_core.py"):
+    for f in (Path(__file__), here / "families" / "ellipsoid" / "sdp.py", here / "families" / "_blocks.py"):
         try:
             h.update(f.read_bytes())
         except OSError:

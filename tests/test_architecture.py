@@ -131,8 +131,8 @@ def test_name_comparison_pattern_catches_the_usual_spellings():
 
 
 #: The only modules that may name a family or a form: the registries and the ellipsoid's planning module.
-NAMING_MODULES = ("gainsynth.families.registry", "gainsynth.families.ellipsoid_registry",
-                  "gainsynth.families.ellipsoid_plan")
+NAMING_MODULES = ("gainsynth.families.registry", "gainsynth.families.ellipsoid.forms.registry",
+                  "gainsynth.families.ellipsoid.plan")
 
 
 def test_no_code_outside_the_registries_and_planning_compares_a_family_or_form_name():

@@ -6,10 +6,10 @@ import pytest
 
 from gainsynth.closed_loop import rhs
 from gainsynth.families.ellipsoid import EllipsoidCertificate, EllipsoidFamily
-from gainsynth.families.ellipsoid_registry import FORMS, recheck
-from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_forms,
+from gainsynth.families.ellipsoid.forms.registry import FORMS, recheck
+from gainsynth.families._blocks import (X_EXPS_ELLIPSOID, combine, ellipsoid_forms,
                                               multiplier_basis, multiplier_residual)
-from gainsynth.families.ellipsoid_symbolic import check_split
+from gainsynth.families.ellipsoid.symbolic import check_split
 from gainsynth.gains import DisturbanceBound, Gains, PAPER_GAINS, PAPER_L
 
 def verify_exact_data(ex):

@@ -1,9 +1,9 @@
 """The on-disk cache of compiled conic data is used only when it reproduces the model."""
 import numpy as np
 
-from gainsynth.families import ellipsoid_conic as C
+from gainsynth.families.ellipsoid import sdp as C
 from gainsynth.families.ellipsoid import S0
-from gainsynth.families.ellipsoid_conic import form_for
+from gainsynth.families.ellipsoid.sdp import form_for
 
 
 def _sdp():

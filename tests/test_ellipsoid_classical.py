@@ -7,8 +7,8 @@ import pytest
 
 from gainsynth.closed_loop import rhs
 from gainsynth.families.ellipsoid import EllipsoidFamily
-from gainsynth.families.ellipsoid_registry import FORMS, recheck
-from gainsynth.families.ellipsoid_core import ellipsoid_forms
+from gainsynth.families.ellipsoid.forms.registry import FORMS, recheck
+from gainsynth.families._blocks import ellipsoid_forms
 from gainsynth.gains import DisturbanceBound, Gains, PAPER_L
 
 CASES = [((30, 0, 0.5, 0), "2-state"), ((30, 0, 0.5, 0.001), "energy"), ((5, 0, 1, 0), "2-state"),

@@ -7,9 +7,9 @@ from scipy.integrate import solve_ivp
 
 from gainsynth.closed_loop import rhs
 from gainsynth.families.ellipsoid import EllipsoidFamily
-from gainsynth.families.ellipsoid_energy_cascade import energy_cascade
-from gainsynth.families.ellipsoid_registry import FORMS
-from gainsynth.families.ellipsoid_verify import recheck_data
+from gainsynth.families.ellipsoid.energy_cascade import energy_cascade
+from gainsynth.families.ellipsoid.forms.registry import FORMS
+from gainsynth.families.ellipsoid.recheck import recheck_data
 from gainsynth.gains import DisturbanceBound, Gains
 from gainsynth.simulation.crosscheck import CertifiedBounds, cross_check
 

@@ -10,8 +10,8 @@ from gainsynth.closed_loop import rhs
 from level_sets import on_level
 from gainsynth.families.base import Verdict
 from gainsynth.families.ellipsoid import EllipsoidFamily
-from gainsynth.families.ellipsoid_gsta import outer_constants
-from gainsynth.families.ellipsoid_registry import FORMS, recheck
+from gainsynth.families.ellipsoid.forms.gsta import outer_constants
+from gainsynth.families.ellipsoid.forms.registry import FORMS, recheck
 from gainsynth.gains import DisturbanceBound, Gains, PAPER_L
 
 CASES = [((30, 1, 0.5, 0), PAPER_L), ((10, 2, 5, 0), 1.0)]

@@ -10,7 +10,7 @@ import pytest
 from gainsynth.closed_loop import rhs
 from gainsynth.families.base import Verdict
 from gainsynth.families.ellipsoid import EllipsoidFamily
-from gainsynth.families.ellipsoid_gsta_curve import poly_matrices, positive_on
+from gainsynth.families.ellipsoid.forms.curve_poly import poly_matrices, positive_on
 from gainsynth.gains import DisturbanceBound, Gains
 
 

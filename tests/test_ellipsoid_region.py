@@ -13,7 +13,7 @@ from level_sets import V_of, on_level, vdot_worst
 from gainsynth.families.base import Verdict
 from gainsynth.families.ellipsoid import EllipsoidFamily
 from gainsynth.families.schema import CertificateDataError
-from gainsynth.families.ellipsoid_registry import FORMS, recheck
+from gainsynth.families.ellipsoid.forms.registry import FORMS, recheck
 from gainsynth.gains import DisturbanceBound, Gains
 
 #: (gains, L, outer kind): k2 > 0 = k4 where the gsta form fails (energy outer argument), where it is

@@ -1,6 +1,6 @@
 """The level search's Newton steps: the solver's sensitivity d lam*/dt and the tangent bound.
 
-The search (``ellipsoid_search.search``) steps on the level with the dual sensitivity
+The search (``ellipsoid.level_search.search``) steps on the level with the dual sensitivity
 ``dlam_dt`` of the max-margin SDP and trusts that the tangent at an infeasible level never
 overshoots the root (lam*(t) is concave).  Both are checked here against independent
 computations: central finite differences of the margin, and a plain bisection of the root.
@@ -11,8 +11,8 @@ import math
 
 import pytest
 
-from gainsynth.families import ellipsoid_search as S
-from gainsynth.families.ellipsoid_exact import Normalisation
+from gainsynth.families.ellipsoid import level_search as S
+from gainsynth.families.ellipsoid.exact import Normalisation
 from gainsynth.gains import Gains
 
 PAPER = (30, 1, 0.5, 0.001)

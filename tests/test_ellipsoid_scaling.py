@@ -3,7 +3,7 @@
 import pytest
 
 from gainsynth.families.ellipsoid import EllipsoidFamily
-from gainsynth.families.ellipsoid_exact import D2_LATTICE, Normalisation, d2_candidates
+from gainsynth.families.ellipsoid.exact import D2_LATTICE, Normalisation, d2_candidates
 from gainsynth.gains import DisturbanceBound, Gains, PAPER_L
 
 

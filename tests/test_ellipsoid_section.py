@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from gainsynth.families.ellipsoid import EllipsoidFamily
-from gainsynth.families.ellipsoid_bounds import section_cascade
-from gainsynth.families.ellipsoid_registry import FORMS
+from gainsynth.families.ellipsoid.bounds import section_cascade
+from gainsynth.families.ellipsoid.forms.registry import FORMS
 from gainsynth.gains import DisturbanceBound, Gains
 
 

@@ -20,12 +20,12 @@ import pytest
 
 from gainsynth.families.base import Verdict
 from gainsynth.families.ellipsoid import EllipsoidFamily
-from gainsynth.families.ellipsoid_conic import form_for
-from gainsynth.families.ellipsoid_exact import from_jsonable, to_jsonable
-from gainsynth.families.ellipsoid_form import EllipsoidForm
+from gainsynth.families.ellipsoid.sdp import form_for
+from gainsynth.families.ellipsoid.exact import from_jsonable, to_jsonable
+from gainsynth.families.ellipsoid.form import EllipsoidForm
 from gainsynth.families.schema import CertificateDataError
-from gainsynth.families.ellipsoid_registry import FORMS, recheck
-from gainsynth.families.ellipsoid_whole_space import WholeSpaceForm
+from gainsynth.families.ellipsoid.forms.registry import FORMS, recheck
+from gainsynth.families.ellipsoid.forms.whole_space import WholeSpaceForm
 from gainsynth.gains import DisturbanceBound, Gains
 from level_sets import V_of, on_level, vdot_worst
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from gainsynth import conic as K
-from gainsynth.families import ellipsoid_conic as C
+from gainsynth.families.ellipsoid import sdp as C
 from gainsynth.families.ellipsoid import S0
 
 

@@ -127,9 +127,9 @@ def test_gmp_rationals_rebuild_the_same_blocks_and_verdicts():
     """The whole-space re-check converts the certificate's Fractions to gmpy2 mpq: the blocks it rebuilds
     are entry for entry the Fraction ones, and so are the verdicts (also for a broken certificate)."""
     from gainsynth._rational import fast_rationals, mpq
-    from gainsynth.families import ellipsoid_exact as X
+    from gainsynth.families.ellipsoid import exact as X
     from gainsynth.families.ellipsoid import EllipsoidFamily
-    from gainsynth.families.ellipsoid_registry import FORMS, recheck
+    from gainsynth.families.ellipsoid.forms.registry import FORMS, recheck
     from gainsynth.gains import DisturbanceBound, Gains
 
     for k in [(30, 1, 0.5, 0.001), (14, 1, 5, 0.001), (10, 0, 1, 0)]:
@@ -148,7 +148,7 @@ def test_gmp_rationals_rebuild_the_same_blocks_and_verdicts():
 
 
 def test_exact_checks_refuse_rounded_numbers():
-    from gainsynth.families.ellipsoid_core import to_array
+    from gainsynth.families._blocks import to_array
     with pytest.raises(TypeError):
         to_array([[Fraction(1, 3), 0.5], [0.5, Fraction(1)]])
     with pytest.raises(TypeError):

@@ -14,7 +14,7 @@ import pytest
 
 from gainsynth.families import finite_time as FT
 from gainsynth.families.base import Verdict
-from gainsynth.families.ellipsoid_core import (X_EXPS_FINITE_TIME, combine, finite_time_blocks,
+from gainsynth.families._blocks import (X_EXPS_FINITE_TIME, combine, finite_time_blocks,
                                               multiplier_basis, rho_free_basis)
 from gainsynth.gains import DisturbanceBound, Gains
 

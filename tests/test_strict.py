@@ -130,7 +130,7 @@ def test_rational_matrix_checks_the_shape_before_any_entry():
 # ---- rationals_from_json --------------------------------------------------------------------------
 
 def test_rationals_from_json_inverts_to_jsonable():
-    from gainsynth.families.ellipsoid_exact import from_jsonable, to_jsonable
+    from gainsynth.families.ellipsoid.exact import from_jsonable, to_jsonable
     x = {"P": [[Fraction(1, 3), Fraction(-2)], [Fraction(0), Fraction(10**150, 7)]], "form": "3-state", "n": 3}
     assert rationals_from_json(to_jsonable(x), field="d") == x
     assert from_jsonable(to_jsonable(x)) == x

@@ -26,7 +26,7 @@ import numpy as np
 
 from gainsynth.families import finite_time_hooks
 from gainsynth.families.base import MethodResult, Recheck, Verdict, build_options
-from gainsynth.families.ellipsoid_core import (X_EXPS_FINITE_TIME, combine, finite_time_blocks,
+from gainsynth.families._blocks import (X_EXPS_FINITE_TIME, combine, finite_time_blocks,
                                               multiplier_basis, multiplier_residual, rho_free_basis,
                                               to_array)
 from gainsynth import verify as V
@@ -74,7 +74,7 @@ class ConicFiniteTimeSDP:
 
     Variables v = (P[6] (upper triangle), c[kept multipliers], tau, eps); maximise eps s.t.
 
-        every block of :func:`ellipsoid_core.finite_time_blocks`  <=  -m I     (PSD cones)
+        every block of :func:`_blocks.finite_time_blocks`  <=  -m I     (PSD cones)
         m I <= P <= I,  0 <= tau <= 1e4,  |c| <= 1e4,  eps <= 10
 
     (the former CVXPY model, term for term).  The coefficient tensors come from the *same*

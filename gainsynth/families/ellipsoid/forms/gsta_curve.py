@@ -1,6 +1,6 @@
 """The gsta form's curve variant: k2 > 0, k4 = 0 without the energy outer argument (theory.md §II.8b).
 
-Normalised units (k1 = L = 1).  Two curve certificates (``ellipsoid_gsta_curve``), both checked
+Normalised units (k1 = L = 1).  Two curve certificates (``curve_poly``), both checked
 exactly along the whole s-axis they cover:
 
 * **outer**: P_o = [[p, -p], [-p, w]] (q = -p is forced for a P valid for every s), on [0, inf):
@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from gainsynth.families.ellipsoid_form import CheckReport, SearchLog
+from gainsynth.families.ellipsoid.form import CheckReport, SearchLog
 from gainsynth.families.schema import CertificateDataError, Schema
 from gainsynth import verify as V
-from gainsynth.families.ellipsoid_gsta import EXACT_MARGIN, FLOAT_REL_MARGIN, GstaForm, normalised_kappa
-from gainsynth.families.ellipsoid_gsta_curve import check_curve, check_interval
+from gainsynth.families.ellipsoid.forms.gsta import EXACT_MARGIN, FLOAT_REL_MARGIN, GstaForm, normalised_kappa
+from gainsynth.families.ellipsoid.forms.curve_poly import check_curve, check_interval
 
 __all__ = ["float_blocks", "solve_curve", "search_curve", "verify_curve_data", "rho_of", "sbar_for",
            "GstaCurveForm", "GSTA_CURVE"]

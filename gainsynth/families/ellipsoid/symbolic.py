@@ -16,7 +16,7 @@ from __future__ import annotations
 import sympy as sp
 
 from gainsynth.closed_loop import symbolic_rhs
-from gainsynth.families.ellipsoid_core import ellipsoid_forms
+from gainsynth.families._blocks import ellipsoid_forms
 
 
 def split_residual():

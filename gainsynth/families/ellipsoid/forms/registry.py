@@ -1,17 +1,17 @@
 """The ``ellipsoid`` family's forms, by name: the one place a stored form name is turned into code.
 
-``FORMS`` maps each form's name to its object (:class:`~gainsynth.families.ellipsoid_form.EllipsoidForm`).
+``FORMS`` maps each form's name to its object (:class:`~gainsynth.families.ellipsoid.form.EllipsoidForm`).
 Adding a form is one class and one entry here; the contract test (``tests/test_form_contract.py``)
 then runs on it.  :func:`recheck` is the family's one re-check: the search runs it on its own
 candidates and ``gainsynth verify`` on a file's free variables, so one code path decides.
 """
 from __future__ import annotations
 
-from gainsynth.families.ellipsoid_form import CheckReport, EllipsoidForm
-from gainsynth.families.ellipsoid_gsta import GSTA
-from gainsynth.families.ellipsoid_gsta2 import GSTA_CURVE
-from gainsynth.families.ellipsoid_region import RegionForm
-from gainsynth.families.ellipsoid_whole_space import ENERGY, THREE_STATE, TWO_STATE
+from gainsynth.families.ellipsoid.form import CheckReport, EllipsoidForm
+from gainsynth.families.ellipsoid.forms.gsta import GSTA
+from gainsynth.families.ellipsoid.forms.gsta_curve import GSTA_CURVE
+from gainsynth.families.ellipsoid.forms.region import RegionForm
+from gainsynth.families.ellipsoid.forms.whole_space import ENERGY, THREE_STATE, TWO_STATE
 from gainsynth.families.schema import CertificateDataError
 
 __all__ = ["FORMS", "FORM_NAMES", "REGION", "form_named", "stored_form_name", "recheck"]

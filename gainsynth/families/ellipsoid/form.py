@@ -1,6 +1,6 @@
 """The interface every Lyapunov structure ("form") of the ``ellipsoid`` family implements.
 
-A form is one object (``ellipsoid_forms.FORMS`` lists them) that knows how to
+A form is one object (``forms.registry.FORMS`` lists them) that knows how to
 
 * say whether it applies to a gain pattern (:meth:`EllipsoidForm.applies`);
 * search a certificate and hand back its exact data (:meth:`EllipsoidForm.attempt`);

@@ -2,7 +2,7 @@
 
 Direct bounds over {V <= 1}, the cascade bound, the section bound and the energy cascade on
 ||S|| of the whole-space forms and region links; the gsta form has its own direct and cascade
-bounds (``ellipsoid_gsta``), the energy cascade (:func:`with_energy`) applies to it too.  Each form
+bounds (``gsta``), the energy cascade (:func:`with_energy`) applies to it too.  Each form
 calls what applies to it (``EllipsoidForm.bounds``): nothing here reads which form a file claims.
 Float arithmetic on exact data, rounded outwards.
 """
@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 from fractions import Fraction
 
-from gainsynth.families.ellipsoid_energy_cascade import energy_cascade
-from gainsynth.families.ellipsoid_form import Bounds
+from gainsynth.families.ellipsoid.energy_cascade import energy_cascade
+from gainsynth.families.ellipsoid.form import Bounds
 
 __all__ = ["whole_space_bounds", "with_energy", "section_cascade", "SECTION_CELLS"]
 
@@ -25,7 +25,7 @@ def whole_space_bounds(P, k, Lq: Fraction, two_state: bool = False) -> Bounds:
     form (``two_state``: zero s^2 row/column, the pattern's, never the file's) the inverse is that of
     the 2x2 block on (s, a).  Cascade: k1 r^(1/2) + k2 r = Zmax + L; section
     (:func:`section_cascade`); energy cascade
-    (:func:`~gainsynth.families.ellipsoid_energy_cascade.energy_cascade`).  The ultimate bound
+    (:func:`~gainsynth.families.ellipsoid.energy_cascade.energy_cascade`).  The ultimate bound
     ``S_cascade`` is the smallest of the three, ``S`` the smaller of it and the direct bound."""
     if two_state:
         a, b, d = P[0][0], P[0][2], P[2][2]

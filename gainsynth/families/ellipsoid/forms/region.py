@@ -15,7 +15,7 @@ certificate whose ||S|| bound (over its set, or ultimate) lies inside the region
 each link's set is the next one's outer argument, and a smaller region gives a tighter V.
 
 Nothing here certifies anything on its own: :func:`verify_region_data` re-checks every link and the
-chain exactly (``ellipsoid_exact`` conventions: float eigenvalues plus LDL^T over Q).
+chain exactly (``exact`` conventions: float eigenvalues plus LDL^T over Q).
 """
 from __future__ import annotations
 
@@ -29,16 +29,16 @@ import numpy as np
 from gainsynth import verify as V
 from gainsynth._rational import fast_rationals
 from gainsynth.conic import SvecRows, clarabel_solve, stack_fixed
-from gainsynth.families.ellipsoid_bounds import _inv3, whole_space_bounds
-from gainsynth.families.ellipsoid_certificate import EllipsoidCertificate, certificate_from_P_data
-from gainsynth.families.ellipsoid_conic import BLOCKS, ZeroPattern, finish_solve, form_for
-from gainsynth.families.ellipsoid_core import X_EXPS_ELLIPSOID, multiplier_residual
-from gainsynth.families.ellipsoid_exact import (D2_LATTICE, EXACT_MARGIN, FLOAT_REL_MARGIN, S0, exact_data,
+from gainsynth.families.ellipsoid.bounds import _inv3, whole_space_bounds
+from gainsynth.families.ellipsoid.certificate import EllipsoidCertificate, certificate_from_P_data
+from gainsynth.families.ellipsoid.sdp import BLOCKS, ZeroPattern, finish_solve, form_for
+from gainsynth.families._blocks import X_EXPS_ELLIPSOID, multiplier_residual
+from gainsynth.families.ellipsoid.exact import (D2_LATTICE, EXACT_MARGIN, FLOAT_REL_MARGIN, S0, exact_data,
                                                rebuild_check_blocks)
-from gainsynth.families.ellipsoid_form import Bounds, CheckReport, SearchLog
+from gainsynth.families.ellipsoid.form import Bounds, CheckReport, SearchLog
 from gainsynth.families.schema import CertificateDataError, Schema
-from gainsynth.families.ellipsoid_gsta import normalised_kappa, outer_constants
-from gainsynth.families.ellipsoid_whole_space import (WHOLE_SPACE_DERIVED, WHOLE_SPACE_FREE,
+from gainsynth.families.ellipsoid.forms.gsta import normalised_kappa, outer_constants
+from gainsynth.families.ellipsoid.forms.whole_space import (WHOLE_SPACE_DERIVED, WHOLE_SPACE_FREE,
                                                       WHOLE_SPACE_IGNORED, rebuild_whole_space)
 
 __all__ = ["REGION_PATTERN", "RegionSDP", "RegionForm", "region_links", "link_bound"]
@@ -160,7 +160,7 @@ def region_links(nz, outer: dict, search_fn, statuses: dict, tally: dict, bisect
 
     ``outer``: ``{"kind": "energy", "mu", "sL", "r_K"}`` (normalised, k4 = 0) or
     ``{"kind": "certificate", "form": <its form>, "ex": <verified exact data>}``.  ``search_fn`` is
-    ``ellipsoid_search.search`` (passed in: this module does not import the search).
+    ``ellipsoid.level_search.search`` (passed in: this module does not import the search).
     Links are added while each tightens ||Z|| by LINK_GAIN over the one before; the chain is
     returned only if its last link beats ``z_to_beat`` (physical ||Z||) by LINK_GAIN.  Every link
     passed its own exact check; the caller re-checks the whole chain (:func:`verify_region_data`)
@@ -256,7 +256,7 @@ def _units_for(nz, sbar: float) -> tuple:
 
 def _base_sdp(su: Fraction, d2: Fraction, form):
     """The compiled 3-state conic data at the s unit ``su`` (once per process and key)."""
-    from gainsynth.families.ellipsoid_conic import ConicEllipsoidSDP
+    from gainsynth.families.ellipsoid.sdp import ConicEllipsoidSDP
     key = (su, d2)
     if key not in _BASES:
         _BASES[key] = ConicEllipsoidSDP((su, su * su * d2, Fraction(1)), form)

@@ -12,9 +12,9 @@ import math
 from fractions import Fraction
 from typing import Any
 
-from gainsynth.families.ellipsoid_exact import L_INFLATE, from_jsonable
+from gainsynth.families.ellipsoid.exact import L_INFLATE, from_jsonable
 from gainsynth.families.schema import CertificateDataError, Schema
-from gainsynth.families.ellipsoid_registry import FORM_NAMES, FORMS, stored_form_name
+from gainsynth.families.ellipsoid.forms.registry import FORM_NAMES, FORMS, stored_form_name
 from gainsynth.gains import DisturbanceBound, Gains
 
 __all__ = ["recheck_data", "claimed_number"]

@@ -2,9 +2,9 @@
 
 Nothing here imports a solver.  :func:`rebuild_check_blocks` rebuilds every block of
 ``docs/theory.md (Part II)`` §2 from rational certificate data with ``+ - * /`` only (the
-whole-space forms and region links check them: ``ellipsoid_whole_space``, ``ellipsoid_region``).
+whole-space forms and region links check them: ``whole_space``, ``region``).
 
-The search side (``ellipsoid_search``) produces float candidates; :func:`exact_data` rounds
+The search side (``level_search``) produces float candidates; :func:`exact_data` rounds
 one to rationals, projects it onto its form's identities (:func:`project_structure`) and maps
 it exactly to physical units (:func:`physical_from_normalised`).
 """
@@ -17,8 +17,8 @@ from fractions import Fraction
 import numpy as np
 
 from gainsynth import verify as V
-from gainsynth.families.ellipsoid_conic import ZeroPattern
-from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
+from gainsynth.families.ellipsoid.sdp import ZeroPattern
+from gainsynth.families._blocks import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
                                               multiplier_basis, to_array)
 from gainsynth.gains import Gains
 

@@ -14,12 +14,12 @@ bisection-friendly form) and ``min t`` at a fixed margin ``lam`` (one solve per 
 
 Every block entry is bilinear in (theta, v) with theta = (kappa2, kappa3, kappa4, alpha1,
 alpha2).  The coefficient tensors are extracted once by evaluating the *same* block builder
-(:func:`ellipsoid_core.ellipsoid_blocks`) at unit vectors, and checked at a random point, so
+(:func:`_blocks.ellipsoid_blocks`) at unit vectors, and checked at a random point, so
 the conic data is the builder's algebra, not a second hand-written copy.  Per solve only
 ``A(theta) = A0 + sum theta_m A_m`` is formed (numpy) and handed to Clarabel.
 
 This module never certifies anything: its output is a float candidate that
-``ellipsoid_verify.verify_exact_data`` re-checks (float eigenvalues + exact LDL^T).
+``forms.registry.recheck`` re-checks (float eigenvalues + exact LDL^T).
 """
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ import numpy as np
 from gainsynth.conic import (_CSC, SvecRows, bilinear_coeffs, bilinear_consistent, clarabel_solve,
                              compile_bilinear, extract_bilinear, independent_rows, model_key, stack_fixed,
                              svec_index)
-from gainsynth.families.ellipsoid_core import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
+from gainsynth.families._blocks import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
                                               multiplier_basis)
 
 #: Bounds that keep the SDP compact (same as the former CVXPY model).

@@ -11,21 +11,21 @@ This module and the registry are the only code that names forms.  The policy:
 3. a loose whole-space certificate is refined by region links from it, or, when they fail, by a few
    retries at other s^2 scales (:func:`_tighter`).
 
-Every candidate passes :func:`~gainsynth.families.ellipsoid_registry.recheck` (the file re-check)
+Every candidate passes :func:`~gainsynth.families.ellipsoid.forms.registry.recheck` (the file re-check)
 before it is kept.
 """
 from __future__ import annotations
 
 from fractions import Fraction
 
-from gainsynth.families.ellipsoid_exact import Normalisation, d2_candidates
-from gainsynth.families.ellipsoid_form import EllipsoidForm, Found, SearchLog
-from gainsynth.families.ellipsoid_gsta import GSTA, best_outer
-from gainsynth.families.ellipsoid_gsta2 import GSTA_CURVE
-from gainsynth.families.ellipsoid_region import ENERGY_ARGUMENT
-from gainsynth.families.ellipsoid_registry import FORMS, REGION, recheck
-from gainsynth.families.ellipsoid_search import search
-from gainsynth.families.ellipsoid_whole_space import ENERGY, THREE_STATE, TWO_STATE, WholeSpaceForm
+from gainsynth.families.ellipsoid.exact import Normalisation, d2_candidates
+from gainsynth.families.ellipsoid.form import EllipsoidForm, Found, SearchLog
+from gainsynth.families.ellipsoid.forms.gsta import GSTA, best_outer
+from gainsynth.families.ellipsoid.forms.gsta_curve import GSTA_CURVE
+from gainsynth.families.ellipsoid.forms.region import ENERGY_ARGUMENT
+from gainsynth.families.ellipsoid.forms.registry import FORMS, REGION, recheck
+from gainsynth.families.ellipsoid.level_search import search
+from gainsynth.families.ellipsoid.forms.whole_space import ENERGY, THREE_STATE, TWO_STATE, WholeSpaceForm
 
 __all__ = ["plan_certify", "unknown_reason", "LOOSE_Z", "LOOSE_TRIES", "LOOSE_GAIN", "WHOLE_SPACE_ORDER"]
 

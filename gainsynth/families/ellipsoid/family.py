@@ -10,20 +10,20 @@ the meaning of every block: ``docs/theory.md (Part II)``.
 Pipeline of :meth:`EllipsoidFamily.certify`:
 
 1. normalise the loop (S in units (L/k1)^2, Z in units L, time in L/k1^2), which leaves
-   three gain parameters kappa2, kappa3, kappa4 (``ellipsoid_exact.Normalisation``);
-2. pick the forms for the gain pattern (``ellipsoid_plan``, the search policy; each form is an
-   object of ``ellipsoid_registry.FORMS``: 3-state, energy with alpha2 = 0 and p22 = kappa4 p33,
+   three gain parameters kappa2, kappa3, kappa4 (``ellipsoid.exact.Normalisation``);
+2. pick the forms for the gain pattern (``plan``, the search policy; each form is an
+   object of ``ellipsoid.forms.registry.FORMS``: 3-state, energy with alpha2 = 0 and p22 = kappa4 p33,
    the 2-state Moreno-Osorio form for k2 = k4 = 0, gsta, its curve variant, region);
-3. solve the SDP through compiled Clarabel conic data (``ellipsoid_conic``, built once per
+3. solve the SDP through compiled Clarabel conic data (``sdp``, built once per
    process and form): bisection on the level of (P^-1)_33 for the max-margin problem and a
-   short search on alpha1 from fixed starts (``ellipsoid_search``; no history);
+   short search on alpha1 from fixed starts (``level_search``; no history);
 4. round the best float candidate to rationals, project it exactly onto the form's identities,
    map it *exactly* to physical units and re-check every block in float (eigenvalues) and
    exactly (LDL^T over Q), plus the multiplier identity, the declared zero rows (exact) and
    P > 0, through the same rebuild from free variables that ``gainsynth verify`` runs
-   (``ellipsoid_registry.recheck``).  Only a point that passes every check is ``certified``;
+   (``ellipsoid.forms.registry.recheck``).  Only a point that passes every check is ``certified``;
 5. k2 > 0 = k4: the gsta form first; a loose certificate (||Z|| > 1.12 L), or none, is refined by
-   region links, 3-state V's certified on ||S|| <= sbar^2 only (``ellipsoid_region``, theory.md §II.9).
+   region links, 3-state V's certified on ||S|| <= sbar^2 only (``region``, theory.md §II.9).
 """
 from __future__ import annotations
 
@@ -37,13 +37,13 @@ import numpy as np
 from gainsynth import verify as V
 from gainsynth.errors import BadInputError
 from gainsynth.families.base import MethodResult, Recheck, Verdict, build_options
-from gainsynth.families.ellipsoid_certificate import EllipsoidCertificate
-from gainsynth.families.ellipsoid_exact import FLOAT_REL_MARGIN, S0, Normalisation, to_jsonable
-from gainsynth.families.ellipsoid_form import Found, SearchLog
-from gainsynth.families.ellipsoid_plan import plan_certify, unknown_reason
-from gainsynth.families.ellipsoid_registry import FORM_NAMES, FORMS
-from gainsynth.families.ellipsoid_search import _CACHE
-from gainsynth.families.ellipsoid_verify import recheck_data
+from gainsynth.families.ellipsoid.certificate import EllipsoidCertificate
+from gainsynth.families.ellipsoid.exact import FLOAT_REL_MARGIN, S0, Normalisation, to_jsonable
+from gainsynth.families.ellipsoid.form import Found, SearchLog
+from gainsynth.families.ellipsoid.plan import plan_certify, unknown_reason
+from gainsynth.families.ellipsoid.forms.registry import FORM_NAMES, FORMS
+from gainsynth.families.ellipsoid.level_search import _CACHE
+from gainsynth.families.ellipsoid.recheck import recheck_data
 from gainsynth.gains import DisturbanceBound, Gains, initial_state
 
 __all__ = ["EllipsoidFamily", "EllipsoidOptions", "EllipsoidCertificate", "FORM_NAMES", "Normalisation", "S0",
@@ -204,7 +204,7 @@ class EllipsoidFamily:
         """Re-derive ``certified``: the form rebuilds its data from the gains, L and its free variables,
         re-checks every block exactly and re-derives the bounds, which the claims must not beat.
         Anything less re-derives ``unknown`` (no infeasibility proofs); data off the form's schema
-        raises :class:`~gainsynth.families.ellipsoid_form.CertificateDataError` (exit 2)."""
+        raises :class:`~gainsynth.families.ellipsoid.form.CertificateDataError` (exit 2)."""
         if not isinstance(data, dict) or data.get("kind") != self.name:
             return Recheck(Verdict.UNKNOWN, "no ellipsoid certificate in the evidence")
         ok, detail, bounds = recheck_data(data, gains, disturbance)
@@ -233,28 +233,28 @@ class EllipsoidFamily:
             f"||S|| can reach ~ (2L/k1)^2 = {(2 * disturbance.L / k1) ** 2:.4g}",
         ])
 
-    # ---- optional hooks (gainsynth.families.hooks), implemented in ellipsoid_hooks.py ----
+    # ---- optional hooks (gainsynth.families.hooks), implemented in ellipsoid/hooks.py ----
     def floors(self, result: MethodResult, gains: Gains, disturbance: DisturbanceBound) -> dict | None:
         """The proven floors and certified/floor ratios for ``result.evidence["bounds"]``."""
-        from gainsynth.families import ellipsoid_hooks
+        from gainsynth.families.ellipsoid import hooks as ellipsoid_hooks
         return ellipsoid_hooks.floors(result, gains, disturbance)
 
     def cross_check(self, result: MethodResult, gains: Gains, disturbance: DisturbanceBound, options: Any = None):
         """The certified bounds attacked by simulation (quick mode), or None."""
-        from gainsynth.families import ellipsoid_hooks
+        from gainsynth.families.ellipsoid import hooks as ellipsoid_hooks
         return ellipsoid_hooks.cross_check(result, gains, disturbance, options)
 
     def summary(self, result: MethodResult) -> str | None:
         """The key numbers on the verdict line."""
-        from gainsynth.families import ellipsoid_hooks
+        from gainsynth.families.ellipsoid import hooks as ellipsoid_hooks
         return ellipsoid_hooks.summary(result)
 
     def details(self, result: MethodResult) -> list[str]:
         """The entry from ``x0`` under the verdict line."""
-        from gainsynth.families import ellipsoid_hooks
+        from gainsynth.families.ellipsoid import hooks as ellipsoid_hooks
         return ellipsoid_hooks.details(result)
 
     def cross_check_text(self, cc: dict) -> str:
         """What the cross-check found, in words."""
-        from gainsynth.families import ellipsoid_hooks
+        from gainsynth.families.ellipsoid import hooks as ellipsoid_hooks
         return ellipsoid_hooks.cross_check_text(cc)

@@ -1,6 +1,6 @@
 """The whole-space forms of the ``ellipsoid`` family: 3-state, energy and 2-state (theory.md §II.2-2b).
 
-One class, three zero patterns (``ellipsoid_conic.form_for``): V = zeta'(P (x) I3)zeta certified on
+One class, three zero patterns (``ellipsoid.sdp.form_for``): V = zeta'(P (x) I3)zeta certified on
 all of the state space.  The stored certificate's free variables are P, N1, N2, tau, alpha1, alpha2
 and the s^2 scale ``d2`` the search chose (a point of ``D2_LATTICE``); the units (``x_scale``,
 ``P_scale``, ``fw``, ``fu``), the zero pattern and the inflated L are re-derived from the gains and L
@@ -21,15 +21,15 @@ import numpy as np
 
 from gainsynth import verify as V
 from gainsynth._rational import fast_rationals
-from gainsynth.families.ellipsoid_bounds import whole_space_bounds
-from gainsynth.families.ellipsoid_certificate import EllipsoidCertificate, certificate_from_P_data
-from gainsynth.families.ellipsoid_conic import ZeroPattern, form_for
-from gainsynth.families.ellipsoid_core import X_EXPS_ELLIPSOID, multiplier_residual
-from gainsynth.families.ellipsoid_exact import (D2_LATTICE, EXACT_MARGIN, FLOAT_REL_MARGIN, S0, Normalisation,
+from gainsynth.families.ellipsoid.bounds import whole_space_bounds
+from gainsynth.families.ellipsoid.certificate import EllipsoidCertificate, certificate_from_P_data
+from gainsynth.families.ellipsoid.sdp import ZeroPattern, form_for
+from gainsynth.families._blocks import X_EXPS_ELLIPSOID, multiplier_residual
+from gainsynth.families.ellipsoid.exact import (D2_LATTICE, EXACT_MARGIN, FLOAT_REL_MARGIN, S0, Normalisation,
                                                exact_data, rebuild_check_blocks)
-from gainsynth.families.ellipsoid_form import Bounds, CheckReport, SearchLog, min_slack
+from gainsynth.families.ellipsoid.form import Bounds, CheckReport, SearchLog, min_slack
 from gainsynth.families.schema import CertificateDataError, Schema
-from gainsynth.families.ellipsoid_search import sdp_for, search
+from gainsynth.families.ellipsoid.level_search import sdp_for, search
 
 __all__ = ["WholeSpaceForm", "THREE_STATE", "ENERGY", "TWO_STATE", "rebuild_whole_space",
            "verify_whole_space", "WHOLE_SPACE_FREE", "WHOLE_SPACE_DERIVED"]

@@ -24,9 +24,9 @@ from typing import Any, ClassVar
 import numpy as np
 
 from gainsynth import verify as V
-from gainsynth.families.ellipsoid_bounds import with_energy
-from gainsynth.families.ellipsoid_certificate import EllipsoidCertificate
-from gainsynth.families.ellipsoid_form import Bounds, CheckReport, SearchLog
+from gainsynth.families.ellipsoid.bounds import with_energy
+from gainsynth.families.ellipsoid.certificate import EllipsoidCertificate
+from gainsynth.families.ellipsoid.form import Bounds, CheckReport, SearchLog
 from gainsynth.families.schema import Schema
 
 __all__ = ["kappa_at", "outer_constants", "best_outer", "blocks", "solve_inner", "verify_gsta",

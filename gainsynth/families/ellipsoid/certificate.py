@@ -126,7 +126,7 @@ class EllipsoidCertificate:
 
 def certificate_from_P_data(lx: dict, b, ex: dict, form: str, **kw: Any) -> EllipsoidCertificate:
     """The float certificate of verified 3x3-P data ``lx`` (a whole-space certificate, or a region's
-    last link) with bounds ``b`` (``ellipsoid_form.Bounds``); ``ex`` is kept as the exact data."""
+    last link) with bounds ``b`` (``ellipsoid.form.Bounds``); ``ex`` is kept as the exact data."""
     def f(M):
         return np.array([[float(v) for v in r] for r in M])
     return EllipsoidCertificate(P=f(lx["P"]), alpha1=float(lx["alpha1"]), alpha2=float(lx["alpha2"]),

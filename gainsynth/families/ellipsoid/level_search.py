@@ -1,6 +1,6 @@
 """Search side of the ``ellipsoid`` family: float candidates from the compiled conic SDP.
 
-Nothing returned here is a certificate: every candidate goes through ``ellipsoid_exact``
+Nothing returned here is a certificate: every candidate goes through ``exact``
 (rounding, exact projection, float + exact re-check) before anything is reported.
 
 * :func:`forms_for` picks the structures for a gain pattern (theory.md §II.2b);
@@ -15,8 +15,8 @@ from fractions import Fraction
 
 import numpy as np
 
-from gainsynth.families.ellipsoid_conic import ConicEllipsoidSDP, ZeroPattern, form_for
-from gainsynth.families.ellipsoid_exact import S0
+from gainsynth.families.ellipsoid.sdp import ConicEllipsoidSDP, ZeroPattern, form_for
+from gainsynth.families.ellipsoid.exact import S0
 from gainsynth.floors import proven_floor_S
 
 __all__ = ["ACCEPT_MARGIN", "forms_for", "r1_start", "sdp_for", "search"]
