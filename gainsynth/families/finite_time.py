@@ -30,7 +30,8 @@ from gainsynth.families._blocks import (X_EXPS_FINITE_TIME, combine, finite_time
                                               multiplier_basis, multiplier_residual, rho_free_basis,
                                               to_array)
 from gainsynth import verify as V
-from gainsynth.families.schema import Schema
+from gainsynth._strict import parse_number
+from gainsynth.families.schema import CertificateDataError, Schema
 from gainsynth.gains import DisturbanceBound, Gains, initial_state
 
 EXACT_MARGIN = Fraction(1, 10**12)
@@ -266,6 +267,29 @@ def verify_finite_time(ex: dict) -> dict:
     return {"passed": ok, "float": fc, "exact": xc, "identity": ident, "failures": fails}
 
 
+def t_bounds(P, eps: Fraction, x0, L: float) -> dict[str, float]:
+    """The settling-time bound of a verified certificate: T <= 2 sqrt(mu V0) / eps with mu >= lambda_max(P)
+    proved exactly (mu I - P >= 0 by LDL^T over Q) and V0 <= mu zeta0^2, zeta0^2 = r + r^2 + (||Z0|| + L)^2;
+    floats rounded outwards.  ``T_bound_per_unit_zeta0`` always, ``T_bound`` when the initial state
+    ``x0`` = (S1, S2, S3, Z1, Z2, Z3) is given; {} when no mu is proved (nothing is claimed then)."""
+    lmax = float(np.linalg.eigvalsh(np.array([[float(v) for v in r] for r in P])).max())
+    for slack in (Fraction(1, 10**12), Fraction(1, 10**9), Fraction(1, 10**6)):
+        mu = Fraction(lmax) * (1 + slack)
+        gap = [[(mu if i == j else 0) - Fraction(P[i][j]) for j in range(3)] for i in range(3)]
+        if V.exact_check({"mu I - P": (to_array(gap), ">=0")}, Fraction(0)).passed:
+            break
+    else:
+        return {}
+    up = 1 + 1e-12
+    out = {"T_bound_per_unit_zeta0": 2 * math.sqrt(float(mu)) / float(eps) * up * up}
+    if x0 is not None:
+        S0, Z0 = np.asarray(x0[:3], dtype=float), np.asarray(x0[3:], dtype=float)
+        r = float(np.linalg.norm(S0))
+        zeta2 = (r + r * r + (float(np.linalg.norm(Z0)) + L) ** 2) * up
+        out["T_bound"] = out["T_bound_per_unit_zeta0"] * math.sqrt(zeta2) * up
+    return out
+
+
 @dataclass(frozen=True)
 class FiniteTimeOptions:
     """Options of the ``finite-time`` method.
@@ -353,18 +377,14 @@ class FiniteTimeFamily:
                            + "): the LMI is barely feasible at these gains; a larger k3 - L_dot margin helps")
         P = np.array([[float(v) for v in r] for r in ex["P"]])
         eps = float(ex["eps"])
-        lmax = float(np.linalg.eigvalsh(P).max())
+        if x0 is not None:
+            ex["x0"] = tuple(float(v) for v in x0)       # the T claim's initial state, stored with the proof
         ev = {"verdict": "certified", "P": P.tolist(), "eps": eps, "tau": float(ex["tau"]),
               "verification": {"float_margin": FLOAT_REL_MARGIN, "exact": True,
                                "exact_margin": str(EXACT_MARGIN)},
-              "T_bound_per_unit_zeta0": 2 * math.sqrt(lmax) / eps,
+              **t_bounds(ex["P"], ex["eps"], x0, disturbance.L),
               "n_solves": solver["n_solves"], "solver_seconds": solver["solver_seconds"],
               "seconds": time.perf_counter() - t0}
-        if x0 is not None:
-            S0, Z0 = np.asarray(x0[:3]), np.asarray(x0[3:])
-            r = float(np.linalg.norm(S0))
-            zeta2 = r + r * r + (float(np.linalg.norm(Z0)) + disturbance.L) ** 2
-            ev["T_bound"] = 2 * math.sqrt(lmax * zeta2) / eps
         reason = ("Certified: S and S' reach 0 in finite time for every ||xi_dot|| <= "
                   f"{Ld:.4g}; T <= 2 sqrt(lambda_max(P) V0)/eps with eps = {eps:.3g}.")
         ev["reason"] = reason
@@ -398,7 +418,8 @@ class FiniteTimeFamily:
             return {"kind": "finite-time-lmi", "k": [q(v) for v in ex["k"]], "Ldot2": q(ex["Ldot2"]),
                     "P": [[q(v) for v in r] for r in ex["P"]], "tau": q(ex["tau"]), "eps": q(ex["eps"]),
                     "N1": [[q(v) for v in r] for r in ex["N1"]], "N2": [[q(v) for v in r] for r in ex["N2"]],
-                    "P_float": [[float(v) for v in r] for r in ex["P"]], "eps_float": float(ex["eps"])}
+                    "P_float": [[float(v) for v in r] for r in ex["P"]], "eps_float": float(ex["eps"]),
+                    **({"x0": list(ex["x0"])} if ex.get("x0") is not None else {})}
         return None
 
     def verify_data(self, data: dict, gains: Gains, disturbance: DisturbanceBound) -> Recheck:
@@ -427,7 +448,13 @@ class FiniteTimeFamily:
             return Recheck(unknown, "the file states no L_dot, so there is nothing to certify finite time for")
         # the free variables; k and Ldot2 are re-derived from the file's gains and L_dot
         st = Schema(data, "finite-time", ("kind", "P", "tau", "eps", "N1", "N2"),
-                    ("k", "Ldot2", "P_float", "eps_float"))
+                    ("k", "Ldot2", "P_float", "eps_float", "x0"))
+        x0 = None
+        if st.has("x0"):
+            raw = st.raw("x0")
+            if not isinstance(raw, list) or len(raw) != 6:
+                raise CertificateDataError("finite-time.x0 must be a list of 6 numbers")
+            x0 = [parse_number(v, field=f"finite-time.x0[{i}]") for i, v in enumerate(raw)]
         Ldq = Fraction(disturbance.L_dot) * L_DOT_INFLATE
         k = gains.as_fractions()
         st.same("k", list(k))
@@ -440,7 +467,8 @@ class FiniteTimeFamily:
             return Recheck(unknown, f"the finite-time re-check could not be completed ({type(exc).__name__})")
         if rep["passed"]:
             return Recheck(Verdict.CERTIFIED, "every LMI block re-checked exactly (LDL^T) and in float; "
-                                              "multiplier identity exact")
+                                              "multiplier identity exact",
+                           t_bounds(ex["P"], ex["eps"], x0, disturbance.L))
         return Recheck(unknown, "; ".join(rep["failures"][:3]) or "identity or sign conditions failed")
 
     def explain(self, gains: Gains, disturbance: DisturbanceBound, options: Any = None) -> str:
