@@ -225,12 +225,8 @@ class CertifyReport:
 
     def to_json(self) -> dict:
         """The JSON object ``gainsynth certify --json`` prints."""
-        methods = {}
-        for name, r in self.results.items():
-            d = r.to_json()
-            for k, v in r.evidence.items():
-                d.setdefault(k, v)
-            methods[json_key(name)] = d
+        # each method once: verdict, reason and its evidence (the evidence is not copied up a level)
+        methods = {json_key(name): r.to_json() for name, r in self.results.items()}
         out = {"gains": self.gains.to_json(), "disturbance": self.disturbance.to_json(),
                "methods": methods, "required": self.required, "passed": self.passed,
                "tool": {"name": "gainsynth", "version": __version__}}
