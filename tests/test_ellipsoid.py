@@ -85,7 +85,7 @@ def test_paper_case_certified_and_exact(paper):
     assert ev["verification"]["exact"] is True
     assert set(ev["bounds"]) >= {"S_norm", "Z_norm", "S_bound_kind"}
     assert ev["bounds"]["S_bound_kind"] in ("direct", "cascade", "section", "energy-cascade")
-    assert set(ev["lemma1"]) >= {"gamma", "beta", "alpha1", "alpha2"}
+    assert set(ev["lemma1"]) >= {"gamma", "beta", "lam_min_P", "lam_max_P"}
     assert ev["alpha1"] > 0 and ev["alpha2"] >= 0
     cert = paper.certificate
     assert isinstance(cert, EllipsoidCertificate)

@@ -23,6 +23,6 @@ def test_paper_case_gets_the_lemma1_exponential_estimate():
     lem = r.evidence["lemma1"]
     assert r.evidence["form"] == "3-state" and lem["available"]
     assert lem["gamma"] == lem["beta"] == r.evidence["alpha2"] > 0
-    assert 0 < lem["alpha1"] <= lem["alpha2"]
+    assert 0 < lem["lam_min_P"] <= lem["lam_max_P"]
     # (59) from V0 = 4 decays towards beta/gamma = 1
     assert lemma1_envelope(1e6, 4.0, lem["gamma"], lem["beta"]) < 4.0

@@ -101,8 +101,10 @@ class EllipsoidCertificate:
         estimate (57)/(59) is not available; the r^(-1/2) weight gives a finite entry time."""
         if self.outer_phase_note is not None:
             return {"gamma": 0.0, "beta": 0.0, "available": False, "note": self.outer_phase_note}
-        base: dict[str, Any] = {"gamma": self.alpha2, "beta": self.alpha2, "alpha1": self.lam_min,
-                "alpha2": self.lam_max, "available": self.alpha2 > 0}
+        # the paper's Lemma 1 writes lam_min(P), lam_max(P) as alpha1, alpha2; the JSON does not, since
+        # alpha1, alpha2 are the decay rates everywhere else in the evidence
+        base: dict[str, Any] = {"gamma": self.alpha2, "beta": self.alpha2, "lam_min_P": self.lam_min,
+                                "lam_max_P": self.lam_max, "available": self.alpha2 > 0}
         if self.alpha2 > 0:
             base["note"] = ("V' + gamma V <= beta holds outside {V <= 1}; envelope (59) "
                             "V(t) <= 1 + e^(-gamma t)(V(0) - 1) for V(0) >= 1, V <= 1 inside.")
