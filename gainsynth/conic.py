@@ -24,17 +24,7 @@ import numpy as np
 from gainsynth._io import atomic_write
 from gainsynth._paths import cache_dir
 from gainsynth.errors import BadInputError
-
-#: Clarabel options (tight; only status Solved is ever used).  Tuned for these small dense
-#: SDPs (PSD cones of order <= 7): chordal decomposition finds nothing to split and only adds
-#: set-up, and iterative refinement of the KKT solves costs ~25 % of the time for no change of
-#: the iteration count.  Tolerances stay tight: loosening them changes the alpha-search path.
-#: On the 36-point bench grid: identical verdicts, bounds within the search's own resolution
-#: (see benchmarks/bench_sweep.py), ~1.9x less time in Clarabel.  Never a soundness matter:
-#: every candidate is re-checked exactly.
-CLARABEL_OPTIONS = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9,
-                    "max_iter": 200, "verbose": False,
-                    "chordal_decomposition_enable": False, "iterative_refinement_enable": False}
+from gainsynth.solve import CLARABEL_COMPILED
 
 
 def independent_rows(A, b, tol=1e-10):
@@ -292,7 +282,7 @@ def clarabel_solve(q, A, b, cones, options: dict | None = None):
 
     from gainsynth._lapack import preload
     preload()                                   # Clarabel's LAPACK without all of scipy.linalg (~0.3 s)
-    st = clarabel_settings(dict(CLARABEL_OPTIONS, **(options or {})))
+    st = clarabel_settings(dict(CLARABEL_COMPILED, **(options or {})))     # the policy: gainsynth.solve
     n = A.shape[1]
     Asp = A if isinstance(A, _CSC) else _CSC.from_dense(A)
     P0 = _CSC.zeros(n)

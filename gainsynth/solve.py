@@ -42,7 +42,43 @@ STATUS_MAP = {
     "solver_error": SolveStatus.ERROR,
 }
 
-#: Options passed on every call (tight by default; SCS defaults are what the trap uses).
+#: Clarabel's own status names (the compiled conic programs, ``gainsynth.conic.clarabel_solve``) ->
+#: gainsynth status: the one map for both ways of calling Clarabel.  Anything not listed is an error.
+CLARABEL_STATUS_MAP = {
+    "Solved": SolveStatus.SOLVED,
+    "AlmostSolved": SolveStatus.INACCURATE,
+    "PrimalInfeasible": SolveStatus.INFEASIBLE,
+    "AlmostPrimalInfeasible": SolveStatus.INACCURATE,
+    "DualInfeasible": SolveStatus.UNBOUNDED,
+    "AlmostDualInfeasible": SolveStatus.INACCURATE,
+    "MaxIterations": SolveStatus.INACCURATE,
+    "MaxTime": SolveStatus.INACCURATE,
+    "NumericalError": SolveStatus.ERROR,
+    "InsufficientProgress": SolveStatus.INACCURATE,
+}
+
+
+def clarabel_status(raw: str) -> SolveStatus:
+    """The gainsynth status of a native Clarabel status string (``error: ...`` and unknown: ERROR)."""
+    return CLARABEL_STATUS_MAP.get(raw, SolveStatus.ERROR)
+
+
+# Tolerance policy, one place.  Every SDP's answer is re-checked exactly, so a tolerance is never a
+# soundness matter; it decides which candidates the search finds, hence the bounds, so each path keeps
+# the tolerances it was tuned and measured with.
+#: The compiled ellipsoid and finite-time programs (``conic.clarabel_solve``): tight tolerances, no
+#: chordal decomposition (the PSD blocks are 2x2 to 6x6, it only adds set-up) and no iterative
+#: refinement (~25 % of the time for no change of the iteration count); on the 36-point bench grid
+#: identical verdicts and ~1.9x less time in Clarabel than with them on.
+CLARABEL_COMPILED = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9,
+                     "max_iter": 200, "verbose": False,
+                     "chordal_decomposition_enable": False, "iterative_refinement_enable": False}
+#: The gsta forms' small CVXPY problems: Clarabel's own defaults, stated (the settings their
+#: searches were tuned and measured with, theory.md II.8).
+CLARABEL_NATIVE_DEFAULTS = {"tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8, "max_iter": 200,
+                            "verbose": False}
+#: Options passed on every CVXPY call unless the caller overrides them (tight by default; SCS
+#: defaults are what the trap uses).
 SOLVER_OPTIONS = {
     "CLARABEL": {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9,
                  "max_iter": 200, "verbose": False},

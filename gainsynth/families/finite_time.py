@@ -33,6 +33,7 @@ from gainsynth import verify as V
 from gainsynth._strict import parse_number
 from gainsynth.families.schema import CertificateDataError, Schema
 from gainsynth.gains import DisturbanceBound, Gains, initial_state
+from gainsynth.solve import SolveStatus, clarabel_status
 
 EXACT_MARGIN = Fraction(1, 10**12)
 FLOAT_REL_MARGIN = 1e-10
@@ -181,7 +182,7 @@ class ConicFiniteTimeSDP:
             return status, None
         self.solver_seconds += dt
         x = np.array(sol.x)
-        if status != "Solved" or not np.all(np.isfinite(x)):
+        if clarabel_status(status) is not SolveStatus.SOLVED or not np.all(np.isfinite(x)):
             return status, None
         P = np.array(self._P(x))
         return status, {"P": P, "c": np.array(self._c_full(x)), "tau": float(x[self.i_tau]),

@@ -31,6 +31,7 @@ import numpy as np
 from gainsynth.conic import (_CSC, SvecRows, bilinear_coeffs, bilinear_consistent, clarabel_solve,
                              compile_bilinear, extract_bilinear, independent_rows, model_key, stack_fixed,
                              svec_index)
+from gainsynth.solve import SolveStatus, clarabel_status
 from gainsynth.families._blocks import (X_EXPS_ELLIPSOID, combine, ellipsoid_blocks,
                                               multiplier_basis)
 
@@ -120,7 +121,7 @@ def finish_solve(counter, layout, sol, status: str, dt: float, fixed: int, val: 
     if sol is None:
         return status, None
     counter.solver_seconds += dt
-    if status != "Solved":
+    if clarabel_status(status) is not SolveStatus.SOLVED:      # AlmostSolved is not solved
         return status, None
     x = np.insert(np.array(sol.x), fixed, val)
     if not np.all(np.isfinite(x)):

@@ -24,6 +24,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from gainsynth import verify as V
+from gainsynth.solve import CLARABEL_NATIVE_DEFAULTS, SolveStatus, solve
 from gainsynth.families.ellipsoid.bounds import with_energy
 from gainsynth.families.ellipsoid.certificate import EllipsoidCertificate
 from gainsynth.families.ellipsoid.form import Bounds, CheckReport, SearchLog
@@ -149,11 +150,8 @@ def solve_inner(kap_lo: float, kap_hi: float, alpha: float, level: float, rho_ca
     for n, v in (("alpha", alpha), ("kap_lo", kap_lo), ("kap_hi", kap_hi), ("level", level),
                  ("rho_cap", rho_cap)):
         par[n].value = float(v)
-    try:
-        prob.solve(solver="CLARABEL")
-    except Exception:  # noqa: BLE001 - a failed solve is just no candidate
-        return None, None
-    if prob.status != "optimal" or lam.value is None or P.value is None:
+    outcome = solve(prob, "CLARABEL", **CLARABEL_NATIVE_DEFAULTS)    # never raises on a solver failure
+    if outcome.status is not SolveStatus.SOLVED or lam.value is None or P.value is None:
         return None, None
     return float(lam.value), np.array(P.value)
 

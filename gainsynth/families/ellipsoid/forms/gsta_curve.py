@@ -22,6 +22,7 @@ import numpy as np
 from gainsynth.families.ellipsoid.form import CheckReport, SearchLog
 from gainsynth.families.schema import CertificateDataError, Schema
 from gainsynth import verify as V
+from gainsynth.solve import CLARABEL_NATIVE_DEFAULTS, SolveStatus, solve
 from gainsynth.families.ellipsoid.forms.gsta import EXACT_MARGIN, FLOAT_REL_MARGIN, GstaForm, normalised_kappa
 from gainsynth.families.ellipsoid.forms.curve_poly import check_curve, check_interval
 
@@ -105,13 +106,10 @@ def solve_curve(beta, k3, A, samples, n_int, outer: bool, level: float, cap: flo
     if not outer:
         cons.append(cp.bmat([[np.array([[cap]]), e1.T], [e1, Pm]]) >> 0)
     prob = cp.Problem(cp.Maximize(lam), cons)
-    try:
-        with warnings.catch_warnings():          # an inaccurate solve is rejected by its status below
-            warnings.simplefilter("ignore")
-            prob.solve(solver="CLARABEL")
-    except Exception:  # noqa: BLE001 - a failed solve is no candidate
-        return None, None, None
-    if prob.status != "optimal" or lam.value is None:
+    with warnings.catch_warnings():          # an inaccurate solve is rejected by its status below
+        warnings.simplefilter("ignore")
+        outcome = solve(prob, "CLARABEL", **CLARABEL_NATIVE_DEFAULTS)     # never raises on a solver failure
+    if outcome.status is not SolveStatus.SOLVED or lam.value is None:
         return None, None, None
     P = np.array([[p.value, q.value], [q.value, w.value]], dtype=float)
     return float(lam.value), P, np.maximum(np.asarray(tau.value, dtype=float), 0.0)
