@@ -281,13 +281,14 @@ def t_bounds(P, eps: Fraction, x0, L: float) -> dict[str, float]:
             break
     else:
         return {}
+    # the outward factor covers the float sqrt and division here and the float zeta0 below (computed as
+    # simulation.claims.FiniteTimeClaim.zeta0_bound does, so T(x0) = per-unit bound * zeta0 exactly)
     up = 1 + 1e-12
-    out = {"T_bound_per_unit_zeta0": 2 * math.sqrt(float(mu)) / float(eps) * up * up}
+    out = {"T_bound_per_unit_zeta0": 2 * math.sqrt(float(mu)) / float(eps) * up ** 4}
     if x0 is not None:
-        S0, Z0 = np.asarray(x0[:3], dtype=float), np.asarray(x0[3:], dtype=float)
-        r = float(np.linalg.norm(S0))
-        zeta2 = (r + r * r + (float(np.linalg.norm(Z0)) + L) ** 2) * up
-        out["T_bound"] = out["T_bound_per_unit_zeta0"] * math.sqrt(zeta2) * up
+        r = np.linalg.norm(np.atleast_2d(np.asarray(x0[:3], dtype=float)), axis=-1)
+        zeta0 = np.sqrt(r + r * r + (np.linalg.norm(np.atleast_2d(np.asarray(x0[3:], dtype=float)), axis=-1) + L) ** 2)
+        out["T_bound"] = float(out["T_bound_per_unit_zeta0"] * zeta0[0])
     return out
 
 
