@@ -2,7 +2,7 @@
 
 Exit codes (every command): 0 success / certified, 1 not certified or a failed check,
 2 bad input (one line on stderr), 3 internal error (one line; ``--debug`` shows the
-traceback), 130 / 143 interrupted by SIGINT / SIGTERM.
+traceback), 130 / 143 interrupted by SIGINT / SIGTERM, 141 the output pipe was closed.
 """
 from __future__ import annotations
 
@@ -22,6 +22,8 @@ from gainsynth.errors import BadInputError, CrossCheckViolation, GainsynthError
 
 #: Exit codes, one meaning each.
 EXIT_OK, EXIT_NEGATIVE, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 2, 3, 130, 143
+#: The reader of the output went away (a closed pipe, e.g. ``| head``): 128 + SIGPIPE, as a shell reports it.
+EXIT_PIPE = 141
 
 app = typer.Typer(add_completion=True, no_args_is_help=True, pretty_exceptions_enable=False,
                   rich_markup_mode=None, context_settings={"help_option_names": ["-h", "--help"]},
@@ -275,6 +277,12 @@ def main(argv: list[str] | None = None) -> None:
     _STATE["debug"] = "--debug" in args
     try:
         rv = app(args=args, standalone_mode=False, prog_name="gainsynth")
+    except SystemExit:
+        # click answers a closed output pipe (EPIPE) with exit 1, the code of a negative verdict; it
+        # swaps sys.stdout for its PacifyFlushWrapper exactly then
+        if type(sys.stdout).__name__ == "PacifyFlushWrapper":
+            sys.exit(EXIT_PIPE)
+        raise
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
     except typer.Abort:

@@ -96,3 +96,17 @@ def test_x0_with_a_form_that_claims_no_entry_time_prints_why(run_cli):
                                  "--x0", 1, 0, 0, 3, 0, 0)
         assert code == 0 and "internal error" not in err, err
         assert "entry time is only bounded" in out
+
+
+def test_a_closed_output_pipe_is_not_a_negative_verdict():
+    """`gainsynth certify ... | head` whose reader goes away: click answers EPIPE with exit 1, the code
+    of "not certified"; gainsynth reports 141 (128 + SIGPIPE) instead.  The read end is closed before
+    the command writes anything, so the broken pipe is certain, not a race."""
+    import subprocess
+    import sys
+    p = subprocess.Popen([sys.executable, "-c", "from gainsynth.cli import main; main()", "certify", "--k", "30", "1",
+                          "0.5", "0.001", "--no-sim", "--method", "prop1"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 141, (p.returncode, err.decode()[-500:])
