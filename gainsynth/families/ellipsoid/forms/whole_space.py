@@ -72,16 +72,19 @@ def rebuild_whole_space(st: Schema, name: str, k: tuple, Lq: Fraction, s_units: 
         raise CertificateDataError(f"{st.where}.d2 = {d2} is not a scale the search uses (10^(j/2), j = 0..12)")
     k1 = k[0]
     sh = Lq / k1
+    scale_field = "s_unit"
     if st.has("s_unit"):
         su = st.rational("s_unit")
     elif st.has("x_scale") and isinstance(st.raw("x_scale"), list) and len(st.raw("x_scale")) == 6:
         su = st.rational("x_scale", st.raw("x_scale")[1]) / sh       # older files: checked below
+        scale_field = "x_scale"
     elif len(s_units) == 1:
         su = s_units[0]                   # the whole-space forms have one s scale: nothing to store
     else:
         raise CertificateDataError(f"{st.where}: missing field 's_unit'")
     if su not in s_units:
-        raise CertificateDataError(f"{st.where}.s_unit = {su} is not an s scale this form uses")
+        raise CertificateDataError(f"{st.where}.{scale_field}: the s scale {str(su)[:40]} is not one this form "
+                                   "uses (scales are re-derived, never taken from a file)")
     kap = (Fraction(1), k[1] * Lq / k1**2, k[2] / k1**2, k[3] * Lq**2 / k1**4)
     nz = Normalisation(k, Lq, sh, kap, d2, su)
     try:
