@@ -342,10 +342,12 @@ class GstaCurveForm(GstaForm):
                     ("form", "variant", "k", "L", "kappa", "alpha1", "alpha2", "tau"))
         kappa = normalised_kappa(k, Lq)
         alpha = st.rational("alpha")
-        derived = {"form": "gsta", "variant": "curve", "k": list(k), "L": Lq, "kappa": list(kappa),
+        derived = {"variant": "curve", "k": list(k), "L": Lq, "kappa": list(kappa),
                    "alpha1": alpha * k[0] / 2, "alpha2": alpha * k[1], "tau": []}
         for key, value in derived.items():
             st.same(key, value)
+        if st.has("form") and st.raw("form") not in ("gsta", self.name):    # files before the redesign: gsta
+            raise CertificateDataError(f"ellipsoid ({self.name}).form differs from the form's name")
         return dict(derived, form=self.name, P=st.matrix("P", 2), alpha=alpha, sbar=st.rational("sbar"),
                     outer=_curve(st.raw("outer"), f"ellipsoid ({self.name}).outer"),
                     inner=_curve(st.raw("inner"), f"ellipsoid ({self.name}).inner"))
