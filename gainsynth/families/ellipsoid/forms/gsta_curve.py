@@ -346,7 +346,8 @@ class GstaCurveForm(GstaForm):
                    "alpha1": alpha * k[0] / 2, "alpha2": alpha * k[1], "tau": []}
         for key, value in derived.items():
             st.same(key, value)
-        if st.has("form") and st.raw("form") not in ("gsta", self.name):    # files before the redesign: gsta
+        # files before the redesign called the curve variant by the gsta form's name
+        if st.has("form") and st.raw("form") not in (GstaForm.name, self.name):
             raise CertificateDataError(f"ellipsoid ({self.name}).form differs from the form's name")
         return dict(derived, form=self.name, P=st.matrix("P", 2), alpha=alpha, sbar=st.rational("sbar"),
                     outer=_curve(st.raw("outer"), f"ellipsoid ({self.name}).outer"),
