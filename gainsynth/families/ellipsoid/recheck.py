@@ -10,26 +10,19 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
-from typing import Any
 
+from gainsynth._strict import parse_number
 from gainsynth.families.ellipsoid.exact import L_INFLATE, from_jsonable
 from gainsynth.families.schema import CertificateDataError, Schema
 from gainsynth.families.ellipsoid.forms.registry import FORM_NAMES, FORMS, stored_form_name
 from gainsynth.gains import DisturbanceBound, Gains
 
-__all__ = ["recheck_data", "claimed_number"]
+__all__ = ["recheck_data"]
 
 #: Keys of a stored ellipsoid certificate (``EllipsoidFamily.certificate_data``); ``floats`` is
 #: for people and is never read.
 DATA_KEYS = ("kind", "form", "exact", "claimed")
 DATA_OPTIONAL = ("floats",)
-
-
-def claimed_number(value: Any, where: str) -> Fraction:
-    """A claimed bound: a finite JSON number (never a bool, a string, NaN or infinity), exactly."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise CertificateDataError(f"{where} must be a finite number, got {str(value)[:40]!r}")
-    return Fraction(value)
 
 
 def recheck_data(data: dict, gains: Gains, disturbance: DisturbanceBound) -> tuple[bool, str, dict]:
@@ -63,8 +56,9 @@ def recheck_data(data: dict, gains: Gains, disturbance: DisturbanceBound) -> tup
     Lq = Fraction(disturbance.L) * L_INFLATE
     ex = form.rebuild(from_jsonable(st.raw("exact")), k, Lq)
     claim = Schema(st.raw("claimed"), "ellipsoid.claimed", ("S_norm", "Z_norm"), ("S_bound_kind",))
-    S_claim = claimed_number(claim.raw("S_norm"), "ellipsoid.claimed.S_norm")
-    Z_claim = claimed_number(claim.raw("Z_norm"), "ellipsoid.claimed.Z_norm")
+    # a claimed bound is a finite JSON number (never a bool, a string, NaN or infinity), compared exactly
+    S_claim = Fraction(parse_number(claim.raw("S_norm"), field="ellipsoid.claimed.S_norm"))
+    Z_claim = Fraction(parse_number(claim.raw("Z_norm"), field="ellipsoid.claimed.Z_norm"))
     try:
         rep = form.verify(ex)
     except (ArithmeticError, ValueError) as exc:       # e.g. outer constants of absurd multipliers

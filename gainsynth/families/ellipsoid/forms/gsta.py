@@ -345,8 +345,6 @@ class GstaForm:
     may_be_outer: ClassVar[bool] = True
     exact_margin: ClassVar[Fraction] = EXACT_MARGIN
     float_margin: ClassVar[float] = FLOAT_REL_MARGIN
-    #: The curve variant's extra fields (``GstaCurveForm``).
-    extra_free: ClassVar[tuple[str, ...]] = ()
     #: A gain set and L this form certifies.
     example: ClassVar[tuple] = ((10, 2, 5, 0), 1.0)
 
@@ -358,7 +356,7 @@ class GstaForm:
         return kappa[1] > 0 and kappa[3] == 0
 
     def rebuild(self, stored: dict, k: tuple, Lq: Fraction) -> dict:
-        st = Schema(stored, f"ellipsoid ({self.name})", GSTA_FREE + self.extra_free, GSTA_DERIVED + ("variant",))
+        st = Schema(stored, f"ellipsoid ({self.name})", GSTA_FREE, GSTA_DERIVED + ("variant",))
         kappa = normalised_kappa(k, Lq)
         alpha = st.rational("alpha")
         derived = {"form": "gsta", "k": list(k), "L": Lq, "kappa": list(kappa), "alpha1": alpha * k[0] / 2,
@@ -366,15 +364,11 @@ class GstaForm:
         for key, value in derived.items():
             st.same(key, value)
         outer = Schema(st.raw("outer"), f"ellipsoid ({self.name}).outer", ("mu", "sL"))
-        ex = dict(derived, form=self.name, P=st.matrix("P", 2), alpha=alpha, sbar=st.rational("sbar"),
-                  outer={"mu": outer.rational("mu"), "sL": outer.rational("sL")})
-        return self._rebuild_extra(st, ex)
-
-    def _rebuild_extra(self, st: Schema, ex: dict) -> dict:
-        return ex
+        return dict(derived, form=self.name, P=st.matrix("P", 2), alpha=alpha, sbar=st.rational("sbar"),
+                    outer={"mu": outer.rational("mu"), "sL": outer.rational("sL")})
 
     def free_variables(self, ex: dict) -> dict:
-        return {key: ex[key] for key in GSTA_FREE + self.extra_free}
+        return {key: ex[key] for key in GSTA_FREE}
 
     def verify(self, ex: dict) -> CheckReport:
         rep = verify_gsta(ex)
